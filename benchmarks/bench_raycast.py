@@ -1,0 +1,115 @@
+"""Benchmark the ray casters on Wean Hall: throughput at 1 and 2 threads, agreement with exact.
+
+Run: ``.venv/bin/python benchmarks/bench_raycast.py [--poses 10000] [--repeats 3]``.
+10,000 random free-space poses (uniform in free cells, uniform heading) x 180 beams at
+1 degree, max range 81.83 m. Times are the best of ``--repeats`` after a warm-up call
+(JIT compile excluded); the table build is timed after a small warm-up build.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gzip
+import math
+import time
+from pathlib import Path
+
+import numba
+import numpy as np
+
+from mcl.raycast import CASTER_NAMES, build_range_table, make_caster, prepare_ray_map
+from mcl.types import OccupancyGrid
+
+REPO = Path(__file__).resolve().parents[1]
+WEAN_PATHS = (
+    REPO / "converters" / "data" / "wean" / "wean.dat.gz",
+    Path("/work/shared/data/wean/wean.dat"),
+)
+MAX_RANGE_M = 81.83
+TABLE_MAX_RANGE_M = 81.91
+
+
+def read_wean() -> OccupancyGrid:
+    """Return the Wean map (file values are P(free), -1 unknown, file row index = x)."""
+    path = next(p for p in WEAN_PATHS if p.exists())
+    opener = gzip.open if path.suffix == ".gz" else open
+    with opener(path, "rt") as f:
+        _, _, body = f.read().partition("global_map[0]:")
+    first, _, rest = body.partition("\n")
+    nx, ny = (int(v) for v in first.split())
+    v = np.array(rest.split(), dtype=np.float64)[: nx * ny].reshape(nx, ny)
+    unknown = v < 0
+    return OccupancyGrid(np.where(unknown, 1.0, 1.0 - v), unknown, 0.1)
+
+
+def main() -> None:
+    """Print the benchmark table."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--poses", type=int, default=10_000)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--n-angles", type=int, default=360)
+    args = ap.parse_args()
+
+    grid = read_wean()
+    ray_map = prepare_ray_map(grid)
+    free = grid.free_mask(0.35)
+    rng = np.random.default_rng(0)
+    fx, fy = np.nonzero(free)
+    k = rng.integers(0, fx.size, args.poses)
+    res = grid.resolution_m
+    poses = np.stack(
+        [(fx[k] + rng.random(k.size)) * res, (fy[k] + rng.random(k.size)) * res,
+         rng.uniform(-math.pi, math.pi, k.size)], axis=1,
+    )  # fmt: skip
+    beams = np.deg2rad(np.arange(-90.0, 90.0, 1.0))
+    n_rays = poses.shape[0] * beams.shape[0]
+    max_threads = numba.config.NUMBA_NUM_THREADS
+    threads = [t for t in (1, 2) if t <= max_threads]
+
+    # Table build (warm the JIT on a few cells first).
+    few = np.zeros_like(free)
+    few[fx[:10], fy[:10]] = True
+    build_range_table(ray_map, few, args.n_angles, TABLE_MAX_RANGE_M)
+    build_s = {}
+    table = None
+    for t in threads:
+        numba.set_num_threads(t)
+        t0 = time.perf_counter()
+        table = build_range_table(ray_map, free, args.n_angles, TABLE_MAX_RANGE_M)
+        build_s[t] = time.perf_counter() - t0
+    assert table is not None
+    numba.set_num_threads(max_threads)
+
+    casters = {n: make_caster(n, ray_map=ray_map, range_table=table) for n in CASTER_NAMES}
+    exact = casters["exact"].cast_many(poses, beams, MAX_RANGE_M).astype(np.float64)
+    print(f"Wean {grid.shape[0]}x{grid.shape[1]} @ {res} m, {fx.size} free cells; "
+          f"{poses.shape[0]} poses x {beams.shape[0]} beams = {n_rays / 1e6:.2f} M rays; "
+          f"mean exact range {exact.mean():.2f} m")  # fmt: skip
+    head = " | ".join(f"M rays/s {t} thr" for t in threads)
+    print(f"| caster | {head} | within 0.1 m of exact | p99 abs err (m) | mean abs err (m) |")
+    print("|---" * (4 + len(threads)) + "|")
+    for name, c in casters.items():
+        c.cast_many(poses[:10], beams, MAX_RANGE_M)  # warm
+        rates = []
+        for t in threads:
+            numba.set_num_threads(t)
+            best = math.inf
+            for _ in range(args.repeats):
+                t0 = time.perf_counter()
+                got = c.cast_many(poses, beams, MAX_RANGE_M)
+                best = min(best, time.perf_counter() - t0)
+            rates.append(n_rays / best / 1e6)
+        numba.set_num_threads(max_threads)
+        err = np.abs(got.astype(np.float64) - exact)
+        within = float(np.mean(err <= res + 1e-6))
+        cells = " | ".join(f"{r:8.1f}" for r in rates)
+        print(f"| {name} | {cells} | {within:.3f} | {np.quantile(err, 0.99):.3f} "
+              f"| {err.mean():.4f} |")  # fmt: skip
+    builds = ", ".join(f"{build_s[t]:.2f} s at {t} thr" for t in threads)
+    print(f"range table: n_angles={args.n_angles}, build {builds}; "
+          f"{table.nbytes / 1e6:.1f} MB (ranges_cm {table.ranges_cm.nbytes / 1e6:.1f} MB uint16, "
+          f"cell_index {table.cell_index.nbytes / 1e6:.1f} MB int32)")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,87 @@
+"""Convert a course log and a map into a ROS 2 MCAP file, atomically."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from converters.course_log import ReadStats, iter_records, summarize_log
+from converters.maps import read_map
+from converters.mcap_writer import write_mcap
+
+
+@dataclass(frozen=True)
+class ConvertReport:
+    """The outcome of one conversion."""
+
+    log_path: Path
+    out_path: Path
+    n_odometry: int
+    n_scans: int
+    n_skipped: int
+    seconds: float
+    size_bytes: int = 0
+    laser_offset: tuple[float, float, float] | None = None
+
+    def summary(self) -> str:
+        """Return a one-line human summary of the conversion."""
+        name = self.log_path.name.removesuffix(".gz").removesuffix(".log")
+        text = (
+            f"{name}: {self.n_odometry} odometry + {self.n_scans} scans -> {self.out_path} "
+            f"({self.size_bytes / 1e6:.1f} MB, {self.seconds:.2f} s)"
+        )
+        if self.n_skipped:
+            text += f"; skipped {self.n_skipped} bad line{'s' if self.n_skipped != 1 else ''}"
+        return text
+
+
+def convert_log(
+    log_path: str | os.PathLike[str],
+    map_path: str | os.PathLike[str] | None,
+    out_path: str | os.PathLike[str],
+    *,
+    skip_bad_lines: bool = False,
+) -> ConvertReport:
+    """Convert ``log_path`` (+ the map, if any) to the MCAP ``out_path``; no partial output."""
+    start = time.perf_counter()
+    log_path, out_path = Path(log_path), Path(out_path)
+    grid = read_map(map_path) if map_path is not None else None
+    summary = summarize_log(log_path, skip_bad_lines=skip_bad_lines)
+    laser_offset = summary.constant_laser_offset()
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{out_path.name}.", suffix=".tmp", dir=out_path.parent)
+    stats = ReadStats()
+    try:
+        os.chmod(tmp_name, 0o644)
+        with os.fdopen(fd, "wb") as out:
+            written = write_mcap(
+                out,
+                iter_records(log_path, skip_bad_lines=skip_bad_lines, stats=stats),
+                grid,
+                range_max_m=summary.range_max_m,
+                laser_offset=laser_offset,
+                metadata={
+                    "source_log": log_path.name,
+                    "source_map": Path(map_path).name if map_path is not None else "",
+                    "skipped_lines": str(summary.n_skipped),
+                },
+            )
+        os.replace(tmp_name, out_path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp_name)
+        raise
+    return ConvertReport(
+        log_path=log_path,
+        out_path=out_path,
+        n_odometry=written.n_odometry,
+        n_scans=written.n_scans,
+        n_skipped=stats.n_skipped,
+        seconds=time.perf_counter() - start,
+        size_bytes=out_path.stat().st_size,
+        laser_offset=laser_offset,
+    )

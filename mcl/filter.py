@@ -1,0 +1,310 @@
+"""The Monte Carlo localization filter, built from parts (after Beluga's AMCL).
+
+Parts: odometry motion model, sensor model, resampler, resample policy, estimator. One
+``update(control, scan)`` step does motion -> weighting -> (policy) resampling -> estimate
+(Thrun, Burgard, Fox 2005, Table 8.2; Dellaert et al. 1999).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mcl.estimate import Estimate, EstimatorParams, estimate_pose
+from mcl.motion import OdometryMotionParams, compose_delta, odometry_delta, sample_odometry_motion
+from mcl.policy import PolicyState, ResamplePolicy, make_policy
+from mcl.resample import RESAMPLERS, effective_sample_size, normalized_weights
+from mcl.sensor import BeamModelParams, LikelihoodFieldParams, end_point_distances
+from mcl.types import F64, B1, OccupancyGrid
+
+
+@dataclass
+class Particles:
+    """Particle set as a struct of contiguous float64 arrays (N,): x_m, y_m, theta_rad, log_w."""
+
+    x: F64
+    y: F64
+    theta: F64
+    log_w: F64
+
+    def __len__(self) -> int:
+        return int(self.x.shape[0])
+
+    def weights(self) -> F64:
+        """Return the normalized weights (N,)."""
+        return normalized_weights(self.log_w)[0]
+
+    def take(self, idx: np.ndarray) -> Particles:
+        """Return the particles at ``idx`` with equal weights (a new set)."""
+        n = idx.shape[0]
+        return Particles(
+            np.ascontiguousarray(self.x[idx]),
+            np.ascontiguousarray(self.y[idx]),
+            np.ascontiguousarray(self.theta[idx]),
+            np.full(n, -math.log(n)),
+        )
+
+
+@dataclass(frozen=True)
+class Control:
+    """Odometry control: the odometry poses (3,) x_m, y_m, theta_rad at the previous and this scan."""
+
+    odom_prev: F64
+    odom_cur: F64
+
+
+@dataclass(frozen=True)
+class Scan:
+    """One laser scan: ``ranges_m`` float64 (B,), laser ``offset`` (3,) in base_link."""
+
+    ranges_m: F64
+    offset: F64
+
+
+@dataclass(frozen=True)
+class StepHealth:
+    """Health signals of one step (truth-free).
+
+    - ``updated``: the filter ran motion + sensor update (False when the motion gate held it).
+    - ``resampled``, ``zero_likelihood``: events of this step.
+    - ``ess``: effective sample size after weighting; ``n_particles``.
+    - ``spread_m``: position spread of the whole cloud (sqrt of the trace of its xy covariance).
+    - ``scan_agreement``: share of the estimate's beam end points within tolerance of an obstacle.
+    - ``odometry_jump_m``: distance between this estimate and the previous one moved by odometry.
+    """
+
+    updated: bool
+    resampled: bool
+    zero_likelihood: bool
+    ess: float
+    n_particles: int
+    spread_m: float
+    scan_agreement: float
+    odometry_jump_m: float
+
+
+@dataclass(frozen=True)
+class FilterConfig:
+    """Every filter setting, with units; defaults are the configuration that localizes Wean.
+
+    - ``n_particles``: particle count.
+    - ``sensor_model``: "beam" (Thrun Table 6.1) or "likelihood_field" (Table 6.3).
+    - ``ray_caster``: "table", "exact", "bresenham" or "marching" (beam model only).
+    - ``occupied_threshold``: P(occupied) at or above which a cell stops a ray (the seed's 0.35).
+    - ``init_max_occupancy``: global initialization samples cells with P(occupied) below this,
+      and a particle whose centre is in any other cell scores the sensor model's floor.
+    - ``resampler``: a name in mcl.resample.RESAMPLERS.
+    - ``resample_on_motion``, ``resample_ess_fraction`` (None: off), ``resample_every_n``: policy.
+    - ``agreement_tolerance_m``: scan agreement counts end points within this of an obstacle.
+    """
+
+    n_particles: int = 10_000
+    sensor_model: str = "beam"
+    ray_caster: str = "table"
+    occupied_threshold: float = 0.35
+    init_max_occupancy: float = 0.1
+    resampler: str = "systematic"
+    resample_on_motion: bool = True
+    resample_ess_fraction: float | None = 0.5
+    resample_every_n: int = 1
+    agreement_tolerance_m: float = 0.2
+    motion: OdometryMotionParams = field(default_factory=OdometryMotionParams)
+    beam: BeamModelParams = field(default_factory=BeamModelParams)
+    likelihood_field: LikelihoodFieldParams = field(default_factory=LikelihoodFieldParams)
+    estimator: EstimatorParams = field(default_factory=EstimatorParams)
+
+    def __post_init__(self) -> None:
+        if self.n_particles < 1:
+            raise ValueError(f"n_particles must be >= 1, got {self.n_particles}")
+        if self.resampler not in RESAMPLERS:
+            raise ValueError(f"unknown resampler {self.resampler!r}; known: {sorted(RESAMPLERS)}")
+
+    def policy(self) -> ResamplePolicy:
+        """Return the resample policy these settings describe."""
+        return make_policy(self.resample_on_motion, self.resample_ess_fraction, self.resample_every_n)
+
+
+class SensorLike:
+    """Structural type of a sensor model (see mcl.models): ``log_likelihood(p, scan) -> (N,)``."""
+
+    def log_likelihood(self, particles: Particles, scan: Scan) -> F64:  # pragma: no cover
+        """Return tempered log p(scan | particle) for each particle, float64 (N,)."""
+        raise NotImplementedError
+
+
+@dataclass(frozen=True)
+class FreeSpace:
+    """Cells to sample global initializations from: int64 (F,) ix and iy, plus the grid geometry."""
+
+    ix: np.ndarray
+    iy: np.ndarray
+    resolution_m: float
+    origin_x_m: float
+    origin_y_m: float
+
+    @staticmethod
+    def from_grid(grid: OccupancyGrid, max_occupancy: float) -> FreeSpace:
+        """Return the known cells of ``grid`` with P(occupied) < max_occupancy."""
+        mask: B1 = grid.free_mask(max_occupancy)
+        ix, iy = np.nonzero(mask)
+        if ix.size == 0:
+            raise ValueError("the map has no free cells to initialize particles in")
+        return FreeSpace(ix.astype(np.int64), iy.astype(np.int64), grid.resolution_m,
+                         grid.origin_x_m, grid.origin_y_m)
+
+
+def init_uniform_free(free: FreeSpace, n: int, rng: np.random.Generator) -> Particles:
+    """Return n particles uniform over free cells, uniform heading (the seed's freespace init)."""
+    k = rng.integers(0, free.ix.shape[0], size=n)
+    u = rng.random((n, 3))
+    x = free.origin_x_m + (free.ix[k] + u[:, 0]) * free.resolution_m
+    y = free.origin_y_m + (free.iy[k] + u[:, 1]) * free.resolution_m
+    theta = -math.pi + 2.0 * math.pi * u[:, 2]
+    return Particles(x, y, theta, np.full(n, -math.log(n)))
+
+
+def init_gaussian(pose: F64, cov: F64, n: int, rng: np.random.Generator) -> Particles:
+    """Return n particles drawn from N(pose (3,), cov (3, 3)) (tracking mode)."""
+    d = rng.multivariate_normal(np.zeros(3), np.asarray(cov, dtype=np.float64), size=n)
+    theta = (pose[2] + d[:, 2] + math.pi) % (2.0 * math.pi) - math.pi
+    return Particles(
+        np.ascontiguousarray(pose[0] + d[:, 0]),
+        np.ascontiguousarray(pose[1] + d[:, 1]),
+        np.ascontiguousarray(theta),
+        np.full(n, -math.log(n)),
+    )
+
+
+@dataclass(frozen=True)
+class AgreementMap:
+    """Distance (m) from each cell to the nearest obstacle, float64 (nx, ny), and the geometry."""
+
+    dist_m: F64
+    resolution_m: float
+    origin_x_m: float
+    origin_y_m: float
+
+
+class ParticleFilter:
+    """Monte Carlo localization: particles plus the parts that move, weigh and resample them."""
+
+    def __init__(
+        self,
+        config: FilterConfig,
+        sensor: SensorLike,
+        free: FreeSpace,
+        agreement: AgreementMap,
+        beam_angles_rad: F64,
+        range_max_m: float,
+        rng: np.random.Generator,
+        particles: Particles | None = None,
+    ) -> None:
+        self.config = config
+        self.sensor = sensor
+        self.free = free
+        self.agreement = agreement
+        self.beam_angles_rad = np.ascontiguousarray(beam_angles_rad, dtype=np.float64)
+        self.range_max_m = float(range_max_m)
+        self.rng = rng
+        self.policy = config.policy()
+        self.resample = RESAMPLERS[config.resampler]
+        self.alphas = config.motion.as_array()
+        self.particles = (
+            particles if particles is not None else init_uniform_free(free, config.n_particles, rng)
+        )
+        self.odom_ref: F64 | None = None  # odometry pose at the last applied update
+        self.n_updates = 0
+        self.last_estimate: Estimate | None = None
+        self.last_odom: F64 | None = None
+        self.last_health: StepHealth | None = None
+        self.zero_likelihood_events = 0
+
+    def _moved(self, odom: F64) -> bool:
+        assert self.odom_ref is not None
+        rot1, trans, rot2 = odometry_delta(self.odom_ref, odom)
+        dtheta = abs((odom[2] - self.odom_ref[2] + math.pi) % (2 * math.pi) - math.pi)
+        m = self.config.motion
+        return trans >= m.update_min_d_m or dtheta >= m.update_min_a_rad
+
+    def update(self, control: Control, scan: Scan) -> Estimate:
+        """Run one step: motion, sensor weighting, policy resampling; return the estimate.
+
+        The motion gate (update_min_d_m / update_min_a_rad) composes odometry across scans
+        until the robot has moved enough; a held scan reports the last estimate moved by the
+        odometry since then. Health signals of the step are in ``last_health``.
+        """
+        odom = np.asarray(control.odom_cur, dtype=np.float64)
+        first = self.odom_ref is None
+        moved = False
+        if first:
+            self.odom_ref = odom.copy()
+            do_update = True
+        else:
+            moved = self._moved(odom)
+            do_update = moved
+        p = self.particles
+        zero = False
+        resampled = False
+        ess = float("nan")
+        if do_update:
+            if moved:
+                assert self.odom_ref is not None
+                noise = self.rng.standard_normal((len(p), 3))
+                nx, ny, nt = sample_odometry_motion(
+                    p.x, p.y, p.theta, self.odom_ref, odom, self.alphas, noise
+                )
+                p = Particles(nx, ny, nt, p.log_w)
+                self.odom_ref = odom.copy()
+            ll = self.sensor.log_likelihood(p, scan)
+            ll = np.where(np.isnan(ll), -np.inf, ll)
+            if not np.isfinite(ll).any():
+                zero = True
+                self.zero_likelihood_events += 1
+                log_w = p.log_w
+            else:
+                log_w = p.log_w + ll
+                log_w = log_w - normalized_weights(np.where(np.isfinite(log_w), log_w, -1e300))[1]
+                log_w = np.where(np.isfinite(log_w), log_w, -1e300)
+            p = Particles(p.x, p.y, p.theta, log_w)
+            w = p.weights()
+            ess = effective_sample_size(w)
+            self.n_updates += 1
+            state = PolicyState(moved, ess, len(p), self.n_updates)
+            est = estimate_pose(p.x, p.y, p.theta, w, self.config.estimator)
+            if self.policy(state):
+                p = p.take(self.resample(w, len(p), self.rng))
+                resampled = True
+            self.particles = p
+        else:
+            assert self.last_estimate is not None and self.odom_ref is not None
+            prev = self.last_estimate
+            moved_pose = compose_delta(prev.pose, self.last_odom, odom)
+            est = Estimate(moved_pose, prev.cov, compose_delta(prev.mean_pose, self.last_odom, odom),
+                           prev.mean_cov, prev.cluster_weight, prev.n_clusters, prev.converged)
+        jump = 0.0
+        if self.last_estimate is not None and self.last_odom is not None:
+            pred = compose_delta(self.last_estimate.pose, self.last_odom, odom)
+            jump = float(math.hypot(est.pose[0] - pred[0], est.pose[1] - pred[1]))
+        agreement = self.scan_agreement(est.pose, scan)
+        spread = float(math.sqrt(max(est.mean_cov[0, 0] + est.mean_cov[1, 1], 0.0)))
+        self.last_health = StepHealth(
+            do_update, resampled, zero, ess, len(self.particles), spread, agreement, jump
+        )
+        self.last_estimate = est
+        self.last_odom = odom.copy()
+        return est
+
+    def scan_agreement(self, pose: F64, scan: Scan) -> float:
+        """Return the share of non-max beams whose end point lies within tolerance of an obstacle."""
+        a = self.agreement
+        d = end_point_distances(
+            np.asarray(pose, dtype=np.float64), scan.offset, self.beam_angles_rad,
+            scan.ranges_m, self.range_max_m, a.dist_m, a.resolution_m, a.origin_x_m, a.origin_y_m,
+        )
+        valid = ~np.isnan(d)
+        n = int(valid.sum())
+        if n == 0:
+            return float("nan")
+        return float((d[valid] <= self.config.agreement_tolerance_m).sum() / n)

@@ -1,0 +1,185 @@
+"""Assemble a filter for a map and run it over a whole scan sequence (arrays in, arrays out)."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from mcl.distance import distance_transform_m
+from mcl.estimate import Estimate
+from mcl.filter import (
+    AgreementMap,
+    Control,
+    FilterConfig,
+    FreeSpace,
+    ParticleFilter,
+    Particles,
+    Scan,
+    SensorLike,
+    init_gaussian,
+)
+from mcl.models import Admissible, BeamModel, LikelihoodFieldModel
+from mcl.raycast import RangeTable, make_caster, prepare_ray_map
+from mcl.sensor import ScanGeometry
+from mcl.types import F64, I64, B1, OccupancyGrid, ScanSequence
+
+
+@dataclass(frozen=True)
+class PreparedMap:
+    """Map-derived arrays a filter needs, computed once per map and threshold."""
+
+    grid: OccupancyGrid
+    free: FreeSpace
+    agreement: AgreementMap
+    admissible: Admissible
+    range_table: RangeTable | None
+
+
+def prepare_map(
+    grid: OccupancyGrid, config: FilterConfig, range_table: RangeTable | None = None
+) -> PreparedMap:
+    """Return the free space, obstacle distance map and (given) range table for ``grid``."""
+    ray_map = prepare_ray_map(grid, config.occupied_threshold)
+    dist = distance_transform_m(ray_map.occupied, grid.resolution_m)
+    agreement = AgreementMap(
+        np.ascontiguousarray(dist, dtype=np.float64), grid.resolution_m, grid.origin_x_m,
+        grid.origin_y_m,
+    )  # fmt: skip
+    max_occ = min(config.init_max_occupancy, config.occupied_threshold)
+    free = FreeSpace.from_grid(grid, max_occ)
+    admissible = Admissible(
+        np.ascontiguousarray(grid.free_mask(max_occ), dtype=np.uint8), grid.resolution_m,
+        grid.origin_x_m, grid.origin_y_m,
+    )  # fmt: skip
+    return PreparedMap(grid, free, agreement, admissible, range_table)
+
+
+def make_sensor(pm: PreparedMap, config: FilterConfig, geometry: ScanGeometry) -> SensorLike:
+    """Return the configured sensor model bound to the map."""
+    if config.sensor_model == "beam":
+        if config.ray_caster == "table":
+            if pm.range_table is None:
+                raise ValueError("the table ray caster needs a range table (see pipeline.cache)")
+            return BeamModel(config.beam, geometry, pm.admissible, range_table=pm.range_table)
+        caster = make_caster(
+            config.ray_caster, pm.grid, occupied_threshold=config.occupied_threshold
+        )
+        return BeamModel(config.beam, geometry, pm.admissible, caster=caster)
+    if config.sensor_model == "likelihood_field":
+        a = pm.agreement
+        return LikelihoodFieldModel(
+            config.likelihood_field, geometry, pm.admissible, a.dist_m, a.resolution_m, a.origin_x_m, a.origin_y_m
+        )
+    raise ValueError(f"unknown sensor model {config.sensor_model!r}; use 'beam' or 'likelihood_field'")
+
+
+def geometry_of(scans: ScanSequence) -> ScanGeometry:
+    """Return the beam layout of a scan sequence."""
+    return ScanGeometry(
+        scans.angle_min_rad, scans.angle_increment_rad, scans.n_beams, scans.range_max_m
+    )
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """Per-scan results of a run, struct of arrays over S scans.
+
+    ``pose`` (S, 3) heaviest-cluster estimate x_m, y_m, theta_rad, ``cov`` (S, 3, 3);
+    ``converged``, ``updated``, ``resampled``, ``zero_likelihood`` bool (S,); ``ess``,
+    ``n_particles``, ``spread_m``, ``scan_agreement``, ``odometry_jump_m``, ``cluster_weight``,
+    ``compute_ms`` float64 (S,). ``converged_index`` is the first scan from which the filter
+    stays converged to the end (-1 if never).
+    """
+
+    t_ns: I64
+    pose: F64
+    cov: F64
+    converged: B1
+    updated: B1
+    resampled: B1
+    zero_likelihood: B1
+    ess: F64
+    n_particles: I64
+    spread_m: F64
+    scan_agreement: F64
+    odometry_jump_m: F64
+    cluster_weight: F64
+    compute_ms: F64
+    seed: int
+    filter_seconds: float
+
+    @property
+    def converged_index(self) -> int:
+        """Return the first scan index from which ``converged`` holds to the end, or -1."""
+        c = self.converged
+        if c.size == 0 or not c[-1]:
+            return -1
+        bad = np.nonzero(~c)[0]
+        return int(bad[-1] + 1) if bad.size else 0
+
+
+StepCallback = Callable[[int, ParticleFilter, Estimate], None]
+
+
+def run_filter(
+    scans: ScanSequence,
+    pm: PreparedMap,
+    config: FilterConfig,
+    seed: int,
+    *,
+    initial_pose: F64 | None = None,
+    initial_cov: F64 | None = None,
+    on_step: StepCallback | None = None,
+) -> RunResult:
+    """Run MCL over every scan; global initialization unless ``initial_pose`` (3,) is given.
+
+    ``on_step(i, filter, estimate)`` is called after each scan (for recordings and progress).
+    The seed fully determines the result, whatever the Numba thread count.
+    """
+    rng = np.random.Generator(np.random.PCG64(seed))
+    geometry = geometry_of(scans)
+    sensor = make_sensor(pm, config, geometry)
+    particles: Particles | None = None
+    if initial_pose is not None:
+        cov = initial_cov if initial_cov is not None else np.diag([0.25, 0.25, math.radians(15) ** 2])
+        particles = init_gaussian(np.asarray(initial_pose, float), cov, config.n_particles, rng)
+    pf = ParticleFilter(
+        config, sensor, pm.free, pm.agreement, geometry.beam_angles_rad(), scans.range_max_m, rng,
+        particles,
+    )  # fmt: skip
+    s = len(scans)
+    pose = np.zeros((s, 3))
+    cov = np.zeros((s, 3, 3))
+    flags = np.zeros((4, s), dtype=np.bool_)
+    vals = np.zeros((7, s))
+    n_part = np.zeros(s, dtype=np.int64)
+    ranges = scans.ranges_m.astype(np.float64)
+    t_start = time.perf_counter()
+    prev = scans.odom[0]
+    for i in range(s):
+        t0 = time.perf_counter()
+        est = pf.update(Control(prev, scans.odom[i]), Scan(ranges[i], scans.laser_offset[i]))
+        prev = scans.odom[i]
+        h = pf.last_health
+        assert h is not None
+        pose[i] = est.pose
+        cov[i] = est.cov
+        flags[:, i] = (est.converged, h.updated, h.resampled, h.zero_likelihood)
+        n_part[i] = h.n_particles
+        vals[:6, i] = (
+            h.ess, h.spread_m, h.scan_agreement, h.odometry_jump_m, est.cluster_weight, 0.0
+        )
+        vals[6, i] = (time.perf_counter() - t0) * 1e3
+        if on_step is not None:
+            on_step(i, pf, est)
+    total = time.perf_counter() - t_start
+    return RunResult(
+        t_ns=scans.t_ns.copy(), pose=pose, cov=cov, converged=flags[0], updated=flags[1],
+        resampled=flags[2], zero_likelihood=flags[3], ess=vals[0], n_particles=n_part,
+        spread_m=vals[1], scan_agreement=vals[2], odometry_jump_m=vals[3],
+        cluster_weight=vals[4], compute_ms=vals[6], seed=int(seed), filter_seconds=total,
+    )  # fmt: skip

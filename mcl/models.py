@@ -1,0 +1,150 @@
+"""Sensor models bound to a map: the beam model over any ray caster, and the likelihood field."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mcl.filter import Particles, Scan
+from mcl.raycast import PreparedCaster, RangeTable
+from mcl.sensor import (
+    BeamModelParams,
+    BeamTable,
+    LikelihoodFieldParams,
+    ScanGeometry,
+    beam_loglik_expected,
+    beam_loglik_range_table,
+    build_beam_table,
+    laser_pose,
+    likelihood_field_loglik,
+)
+from mcl.types import F64
+
+_CHUNK = 65_536
+
+
+@dataclass(frozen=True)
+class Admissible:
+    """Cells a robot centre may occupy: uint8 ``mask`` (nx, ny) (1 = known free) and geometry."""
+
+    mask: np.ndarray
+    resolution_m: float
+    origin_x_m: float
+    origin_y_m: float
+
+    def contains(self, x: F64, y: F64) -> np.ndarray:
+        """Return bool (N,): whether each position (x_m, y_m) lies in an admissible cell."""
+        ix = np.floor((x - self.origin_x_m) / self.resolution_m).astype(np.int64)
+        iy = np.floor((y - self.origin_y_m) / self.resolution_m).astype(np.int64)
+        nx, ny = self.mask.shape
+        ok = (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)
+        out = np.zeros(x.shape[0], dtype=np.bool_)
+        out[ok] = self.mask[ix[ok], iy[ok]] != 0
+        return out  # particles per chunk when expected ranges are materialized (N, K) float32
+
+
+@dataclass
+class BeamModel:
+    """Beam model (Thrun Table 6.1) on the expected ranges of a ray caster.
+
+    With the "table" caster the ray lookup and the tabulated log p(z | z*) are fused in one
+    kernel; other casters materialize expected ranges in chunks. A particle whose laser is not
+    in free space scores the uniform floor log(z_rand / z_max) on every beam, minus one nat.
+    """
+
+    params: BeamModelParams
+    geometry: ScanGeometry
+    admissible: Admissible
+    caster: PreparedCaster | None = None
+    range_table: RangeTable | None = None
+    name: str = "beam"
+
+    def __post_init__(self) -> None:
+        if self.caster is None and self.range_table is None:
+            raise ValueError("BeamModel needs a caster or a range table")
+        self.table: BeamTable = build_beam_table(self.params, self.geometry.range_max_m)
+        k = np.arange(0, self.geometry.n_beams, self.params.beam_step, dtype=np.int64)
+        self.beam_idx = k
+        self.beam_angles = self.geometry.beam_angles_rad()[k]
+        zr = self.params.weights()[3]
+        self.off_map_log_p = float(np.log(zr / self.geometry.range_max_m)) - 1.0
+
+    def log_likelihood(self, particles: Particles, scan: Scan) -> F64:
+        """Return tempering x sum_k log p(z_k | z*_k) for N particles, float64 (N,)."""
+        p = particles
+        z_bins = self.table.z_bins(scan.ranges_m[self.beam_idx])
+        offset = np.ascontiguousarray(scan.offset, dtype=np.float64)
+        t = self.range_table
+        if t is not None:
+            ll = beam_loglik_range_table(
+                p.x, p.y, p.theta, offset,
+                self.geometry.angle_min_rad, self.geometry.angle_increment_rad,
+                self.beam_idx, z_bins, t.cell_index, t.ranges_cm, t.n_angles,
+                t.resolution_m, t.origin_x_m, t.origin_y_m,
+                self.table.log_p, self.table.resolution_m, self.off_map_log_p,
+                self.admissible.mask,
+            )  # fmt: skip
+        else:
+            assert self.caster is not None
+            ll = np.empty(len(p))
+            for s in range(0, len(p), _CHUNK):
+                e = min(s + _CHUNK, len(p))
+                poses = laser_poses(p.x[s:e], p.y[s:e], p.theta[s:e], offset)
+                exp = self.caster.cast_many(poses, self.beam_angles, self.geometry.range_max_m)
+                ll[s:e] = beam_loglik_expected(exp, z_bins, self.table.log_p, self.table.resolution_m)
+            ll[~self.admissible.contains(p.x, p.y)] = self.off_map_log_p * self.beam_idx.shape[0]
+        out: F64 = self.params.tempering * ll
+        return out
+
+
+def laser_poses(x: F64, y: F64, theta: F64, offset: F64) -> F64:
+    """Return float64 (N, 3) laser poses of robot poses (N,) with laser ``offset`` (3,)."""
+    c = np.cos(theta)
+    s = np.sin(theta)
+    out = np.empty((x.shape[0], 3))
+    out[:, 0] = x + c * offset[0] - s * offset[1]
+    out[:, 1] = y + s * offset[0] + c * offset[1]
+    out[:, 2] = theta + offset[2]
+    return out
+
+
+@dataclass
+class LikelihoodFieldModel:
+    """Likelihood-field model (Thrun Table 6.3) on a distance map (m), float64 (nx, ny)."""
+
+    params: LikelihoodFieldParams
+    geometry: ScanGeometry
+    admissible: Admissible
+    dist_m: F64
+    resolution_m: float
+    origin_x_m: float
+    origin_y_m: float
+    name: str = "likelihood_field"
+
+    def __post_init__(self) -> None:
+        k = np.arange(0, self.geometry.n_beams, self.params.beam_step, dtype=np.int64)
+        self.beam_idx = k
+        self.beam_angles = self.geometry.beam_angles_rad()[k]
+        s = self.params.z_hit + self.params.z_rand
+        self.z_hit = self.params.z_hit / s
+        self.z_rand = self.params.z_rand / s
+        self.dist = np.ascontiguousarray(self.dist_m, dtype=np.float64)
+
+    def log_likelihood(self, particles: Particles, scan: Scan) -> F64:
+        """Return tempering x sum_k log p(z_k | x) for N particles, float64 (N,)."""
+        p = particles
+        ll = likelihood_field_loglik(
+            p.x, p.y, p.theta, np.ascontiguousarray(scan.offset, dtype=np.float64),
+            self.beam_angles, np.ascontiguousarray(scan.ranges_m[self.beam_idx], dtype=np.float64),
+            self.geometry.range_max_m, self.dist, self.resolution_m, self.origin_x_m,
+            self.origin_y_m, self.z_hit, self.z_rand, self.params.sigma_hit_m,
+            self.params.max_distance_m,
+        )  # fmt: skip
+        floor = np.log(self.z_rand / self.geometry.range_max_m) - 1.0
+        ll[~self.admissible.contains(p.x, p.y)] = floor * self.beam_idx.shape[0]
+        out: F64 = self.params.tempering * ll
+        return out
+
+
+__all__ = ["Admissible", "BeamModel", "LikelihoodFieldModel", "laser_pose", "laser_poses"]

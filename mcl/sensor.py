@@ -1,0 +1,360 @@
+"""Laser sensor models behind one interface: the beam model and the likelihood field.
+
+Both follow Probabilistic Robotics (Thrun, Burgard, Fox 2005): the beam model of Table 6.1
+(Gaussian hit truncated to [0, z_max], exponential short, max-range point mass, uniform) and
+the likelihood field of Table 6.3. Beams are combined as a tempered sum of log-likelihoods,
+``tempering * sum_k log p(z_k | x)``, over every ``beam_step``-th beam.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from numba import njit, prange
+
+from mcl.types import F32, F64
+
+
+@dataclass(frozen=True)
+class BeamModelParams:
+    """Four-part beam model (Thrun Table 6.1) and how beams are combined.
+
+    - ``z_hit``, ``z_short``, ``z_max``, ``z_rand``: mixture weights (normalized on use).
+    - ``sigma_hit_m``: standard deviation of the hit Gaussian, metres ("sigma_hit").
+    - ``lambda_short_per_m``: rate of the short-reading exponential, 1/m ("lambda_short").
+    - ``beam_step``: use every ``beam_step``-th beam (1 = all).
+    - ``tempering``: exponent applied to the product of beam likelihoods (1 = plain Bayes;
+      smaller flattens the posterior so one ambiguous scan cannot collapse the cloud).
+    - ``table_resolution_m``: bin width of the tabulated log p(z | z*) used by the fast path.
+    """
+
+    z_hit: float = 0.7
+    z_short: float = 0.1
+    z_max: float = 0.05
+    z_rand: float = 0.15
+    sigma_hit_m: float = 0.2
+    lambda_short_per_m: float = 0.1
+    beam_step: int = 2
+    tempering: float = 0.1
+    table_resolution_m: float = 0.02
+
+    def __post_init__(self) -> None:
+        w = (self.z_hit, self.z_short, self.z_max, self.z_rand)
+        if min(w) < 0 or sum(w) <= 0:
+            raise ValueError(f"mixture weights must be >= 0 with a positive sum, got {w}")
+        if self.z_rand <= 0:
+            raise ValueError("z_rand must be > 0 so that no reading has zero likelihood")
+        if not self.sigma_hit_m > 0 or not self.lambda_short_per_m > 0:
+            raise ValueError("sigma_hit_m and lambda_short_per_m must be > 0")
+        if self.beam_step < 1 or not self.tempering > 0 or not self.table_resolution_m > 0:
+            raise ValueError("beam_step >= 1, tempering > 0, table_resolution_m > 0 required")
+
+    def weights(self) -> tuple[float, float, float, float]:
+        """Return the normalized mixture weights (z_hit, z_short, z_max, z_rand)."""
+        s = self.z_hit + self.z_short + self.z_max + self.z_rand
+        return (self.z_hit / s, self.z_short / s, self.z_max / s, self.z_rand / s)
+
+
+@dataclass(frozen=True)
+class LikelihoodFieldParams:
+    """Likelihood-field (end-point) model, Thrun Table 6.3.
+
+    - ``z_hit``, ``z_rand``: mixture weights (normalized on use).
+    - ``sigma_hit_m``: std of the Gaussian on the end point's distance to the nearest obstacle, m.
+    - ``max_distance_m``: distances beyond this are clamped (AMCL's laser_likelihood_max_dist).
+    - ``beam_step``, ``tempering``: as for the beam model. Max-range readings are skipped.
+    """
+
+    z_hit: float = 0.9
+    z_rand: float = 0.1
+    sigma_hit_m: float = 0.2
+    max_distance_m: float = 2.0
+    beam_step: int = 2
+    tempering: float = 0.1
+
+    def __post_init__(self) -> None:
+        if self.z_hit < 0 or self.z_rand <= 0:
+            raise ValueError("z_hit >= 0 and z_rand > 0 required")
+        if not self.sigma_hit_m > 0 or self.beam_step < 1 or not self.tempering > 0:
+            raise ValueError("sigma_hit_m > 0, beam_step >= 1, tempering > 0 required")
+
+
+def beam_probability(z_m: F64, zstar_m: F64, params: BeamModelParams, range_max_m: float) -> F64:
+    """Return p(z | z*) of the beam model (Thrun Table 6.1) for broadcastable arrays, in 1/m.
+
+    The max-range component is a point mass: it adds ``z_max`` (not a density) where
+    z >= range_max_m. The hit Gaussian is truncated to [0, range_max_m] and renormalized.
+    """
+    from math import erf
+
+    zh, zs, zm, zr = params.weights()
+    sig = params.sigma_hit_m
+    lam = params.lambda_short_per_m
+    z = np.asarray(z_m, dtype=np.float64)
+    zs_ = np.minimum(np.asarray(zstar_m, dtype=np.float64), range_max_m)
+    z, zs_ = np.broadcast_arrays(z, zs_)
+    # The truncation constant depends on z* only: evaluate erf once per distinct z*.
+    uz, inv = np.unique(zs_, return_inverse=True)
+    s2 = sig * math.sqrt(2.0)
+    mass = np.array([0.5 * (erf((range_max_m - v) / s2) - erf(-v / s2)) for v in uz.tolist()])
+    eta = (1.0 / np.maximum(mass, 1e-300))[inv].reshape(zs_.shape)
+    inside = (z >= 0) & (z <= range_max_m)
+    p_hit = np.where(
+        inside, eta * np.exp(-0.5 * ((z - zs_) / sig) ** 2) / (sig * math.sqrt(2 * math.pi)), 0.0
+    )
+    denom = 1.0 - np.exp(-lam * zs_)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        p_short = np.where(
+            (z >= 0) & (z <= zs_) & (denom > 0), lam * np.exp(-lam * z) / denom, 0.0
+        )
+    p_max = (z >= range_max_m).astype(np.float64)
+    p_rand = np.where((z >= 0) & (z < range_max_m), 1.0 / range_max_m, 0.0)
+    out: F64 = zh * p_hit + zs * p_short + zm * p_max + zr * p_rand
+    return out
+
+
+@dataclass(frozen=True)
+class BeamTable:
+    """Tabulated log p(z | z*): ``log_p`` float32 (n_bins, n_bins) indexed [z bin, z* bin].
+
+    Bin ``k`` is centred on ``k * resolution_m``; the last z bin stands for max-range readings.
+    """
+
+    log_p: F32
+    resolution_m: float
+    range_max_m: float
+
+    @property
+    def n_bins(self) -> int:
+        """Return the number of bins along each axis."""
+        return int(self.log_p.shape[0])
+
+    def z_bins(self, ranges_m: F32 | F64) -> np.ndarray:
+        """Return int32 z-bin indices (B,) of measured ranges; max readings map to the last bin."""
+        r = np.asarray(ranges_m, dtype=np.float64)
+        b = np.floor(r / self.resolution_m + 0.5).astype(np.int64)
+        b = np.clip(b, 0, self.n_bins - 2)
+        b[r >= self.range_max_m] = self.n_bins - 1
+        out: np.ndarray = b.astype(np.int32)
+        return out
+
+
+def build_beam_table(params: BeamModelParams, range_max_m: float) -> BeamTable:
+    """Tabulate log p(z | z*) of the beam model on a (n_bins, n_bins) grid (Thrun Table 6.1)."""
+    q = params.table_resolution_m
+    n_regular = int(math.floor(range_max_m / q + 0.5)) + 1
+    n = n_regular + 1
+    centres = np.arange(n, dtype=np.float64) * q
+    z = np.minimum(centres, range_max_m - 1e-9)[:, None]
+    z = np.broadcast_to(z, (n, n)).copy()
+    z[-1, :] = range_max_m
+    zstar = np.minimum(centres, range_max_m)[None, :]
+    p = beam_probability(z, zstar, params, range_max_m)
+    return BeamTable(np.log(p).astype(np.float32), q, float(range_max_m))
+
+
+@njit(cache=True)
+def laser_pose(x: float, y: float, theta: float, offset: F64) -> tuple[float, float, float]:
+    """Return the laser pose (x_m, y_m, theta_rad) of a robot pose with laser ``offset`` (3,)."""
+    c = math.cos(theta)
+    s = math.sin(theta)
+    return (x + c * offset[0] - s * offset[1], y + s * offset[0] + c * offset[1], theta + offset[2])
+
+
+@njit(cache=True, parallel=True, fastmath=True)
+def beam_loglik_range_table(
+    x: F64,
+    y: F64,
+    theta: F64,
+    offset: F64,
+    angle_min_rad: float,
+    angle_increment_rad: float,
+    beam_idx: np.ndarray,
+    z_bins: np.ndarray,
+    cell_index: np.ndarray,
+    ranges_cm: np.ndarray,
+    n_angles: int,
+    resolution_m: float,
+    origin_x_m: float,
+    origin_y_m: float,
+    log_p: F32,
+    table_resolution_m: float,
+    off_map_log_p: float,
+    admissible: np.ndarray,
+) -> F64:
+    """Return the sum over beams of log p(z | z*) for N particles, z* from a range table.
+
+    x, y, theta: (N,); beam_idx, z_bins: int (K,) used beams and their z bins; ranges_cm: uint16
+    (n_free, n_angles) with rows from cell_index (nx, ny) (-1 = not free). A particle whose
+    laser sits outside free space scores ``off_map_log_p`` per beam. Fused ray lookup + tabulated
+    beam model (Thrun Table 6.1), one pass per particle. A particle whose own cell is not
+    ``admissible`` (uint8 (nx, ny), same grid) scores ``off_map_log_p`` per beam as well.
+    """
+    n = x.shape[0]
+    k = beam_idx.shape[0]
+    nx = cell_index.shape[0]
+    ny = cell_index.shape[1]
+    out = np.empty(n)
+    bin_per_rad = n_angles / (2.0 * math.pi)
+    inv_q_cm = 1.0 / (table_resolution_m * 100.0)
+    max_bin = log_p.shape[1] - 2
+    for i in prange(n):
+        rx = int(math.floor((x[i] - origin_x_m) / resolution_m))
+        ry = int(math.floor((y[i] - origin_y_m) / resolution_m))
+        if not (0 <= rx < nx and 0 <= ry < ny and admissible[rx, ry]):
+            out[i] = off_map_log_p * k
+            continue
+        lx, ly, lt = laser_pose(x[i], y[i], theta[i], offset)
+        ix = int(math.floor((lx - origin_x_m) / resolution_m))
+        iy = int(math.floor((ly - origin_y_m) / resolution_m))
+        row = -1
+        if 0 <= ix < nx and 0 <= iy < ny:
+            row = cell_index[ix, iy]
+        if row < 0:
+            out[i] = off_map_log_p * k
+            continue
+        a0 = (lt + angle_min_rad) * bin_per_rad
+        step = angle_increment_rad * bin_per_rad
+        s = 0.0
+        for j in range(k):
+            a = int(math.floor(a0 + beam_idx[j] * step + 0.5)) % n_angles
+            zb = int(ranges_cm[row, a] * inv_q_cm + 0.5)
+            if zb > max_bin:
+                zb = max_bin
+            s += log_p[z_bins[j], zb]
+        out[i] = s
+    return out
+
+
+@njit(cache=True, parallel=True)
+def beam_loglik_expected(expected_m: F32, z_bins: np.ndarray, log_p: F32, q_m: float) -> F64:
+    """Return the sum over beams of log p(z | z*) for expected ranges (N, K) and z bins (K,)."""
+    n = expected_m.shape[0]
+    k = expected_m.shape[1]
+    max_bin = log_p.shape[1] - 2
+    out = np.empty(n)
+    for i in prange(n):
+        s = 0.0
+        for j in range(k):
+            zb = int(expected_m[i, j] / q_m + 0.5)
+            if zb > max_bin:
+                zb = max_bin
+            s += log_p[z_bins[j], zb]
+        out[i] = s
+    return out
+
+
+@njit(cache=True, parallel=True, fastmath=True)
+def likelihood_field_loglik(
+    x: F64,
+    y: F64,
+    theta: F64,
+    offset: F64,
+    beam_angles_rad: F64,
+    ranges_m: F64,
+    range_max_m: float,
+    dist_m: F64,
+    resolution_m: float,
+    origin_x_m: float,
+    origin_y_m: float,
+    z_hit: float,
+    z_rand: float,
+    sigma_hit_m: float,
+    max_distance_m: float,
+) -> F64:
+    """Return sum over beams of log(z_hit N(d; 0, sigma) + z_rand / z_max), Thrun Table 6.3.
+
+    d is the distance (m) from each beam end point to the nearest obstacle, from ``dist_m``
+    (nx, ny); end points off the map use ``max_distance_m``; max-range readings are skipped.
+    """
+    n = x.shape[0]
+    k = beam_angles_rad.shape[0]
+    nx = dist_m.shape[0]
+    ny = dist_m.shape[1]
+    norm = z_hit / (sigma_hit_m * math.sqrt(2.0 * math.pi))
+    floor = z_rand / range_max_m
+    inv2s2 = 0.5 / (sigma_hit_m * sigma_hit_m)
+    out = np.empty(n)
+    for i in prange(n):
+        lx, ly, lt = laser_pose(x[i], y[i], theta[i], offset)
+        s = 0.0
+        for j in range(k):
+            z = ranges_m[j]
+            if z >= range_max_m:
+                continue
+            a = lt + beam_angles_rad[j]
+            ex = lx + z * math.cos(a)
+            ey = ly + z * math.sin(a)
+            ix = int(math.floor((ex - origin_x_m) / resolution_m))
+            iy = int(math.floor((ey - origin_y_m) / resolution_m))
+            d = max_distance_m
+            if 0 <= ix < nx and 0 <= iy < ny:
+                d = min(dist_m[ix, iy], max_distance_m)
+            s += math.log(norm * math.exp(-d * d * inv2s2) + floor)
+        out[i] = s
+    return out
+
+
+@njit(cache=True)
+def end_point_distances(
+    pose: F64,
+    offset: F64,
+    beam_angles_rad: F64,
+    ranges_m: F64,
+    range_max_m: float,
+    dist_m: F64,
+    resolution_m: float,
+    origin_x_m: float,
+    origin_y_m: float,
+) -> F64:
+    """Return float64 (B,) distance (m) from each beam end point to the nearest obstacle.
+
+    NaN for max-range readings; +inf for end points off the map.
+    """
+    lx, ly, lt = laser_pose(pose[0], pose[1], pose[2], offset)
+    k = beam_angles_rad.shape[0]
+    nx = dist_m.shape[0]
+    ny = dist_m.shape[1]
+    out = np.empty(k)
+    for j in range(k):
+        z = ranges_m[j]
+        if z >= range_max_m:
+            out[j] = np.nan
+            continue
+        a = lt + beam_angles_rad[j]
+        ix = int(math.floor((lx + z * math.cos(a) - origin_x_m) / resolution_m))
+        iy = int(math.floor((ly + z * math.sin(a) - origin_y_m) / resolution_m))
+        if 0 <= ix < nx and 0 <= iy < ny:
+            out[j] = dist_m[ix, iy]
+        else:
+            out[j] = np.inf
+    return out
+
+
+class SensorModel(Protocol):
+    """A laser sensor model: scores particles against one scan."""
+
+    name: str
+
+    def log_likelihood(
+        self, x: F64, y: F64, theta: F64, ranges_m: F64, offset: F64, scan_geometry: ScanGeometry
+    ) -> F64:
+        """Return tempered log p(scan | particle) for N particles, float64 (N,)."""
+        ...
+
+
+@dataclass(frozen=True)
+class ScanGeometry:
+    """Beam layout of a scan: beam k at angle_min_rad + k * angle_increment_rad, n_beams beams."""
+
+    angle_min_rad: float
+    angle_increment_rad: float
+    n_beams: int
+    range_max_m: float
+
+    def beam_angles_rad(self) -> F64:
+        """Return float64 (n_beams,) beam angles in the laser frame."""
+        return self.angle_min_rad + self.angle_increment_rad * np.arange(self.n_beams)

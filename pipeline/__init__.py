@@ -1,0 +1,1 @@
+"""The `mcl` command line and the orchestration of converters, filter and recordings."""

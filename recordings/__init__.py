@@ -1,0 +1,1 @@
+"""Rerun recordings of localization runs (I/O adapter: results -> .rrd)."""
