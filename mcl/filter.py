@@ -9,15 +9,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 
 from mcl.estimate import Estimate, EstimatorParams, estimate_pose
+from mcl.kld import KldParams, kld_count
 from mcl.motion import OdometryMotionParams, compose_delta, odometry_delta, sample_odometry_motion
 from mcl.policy import PolicyState, ResamplePolicy, make_policy
 from mcl.resample import RESAMPLERS, effective_sample_size, normalized_weights
 from mcl.sensor import BeamModelParams, LikelihoodFieldParams, end_point_distances
-from mcl.types import F64, B1, OccupancyGrid
+from mcl.types import B1, F64, OccupancyGrid
 
 
 @dataclass
@@ -49,7 +51,7 @@ class Particles:
 
 @dataclass(frozen=True)
 class Control:
-    """Odometry control: the odometry poses (3,) x_m, y_m, theta_rad at the previous and this scan."""
+    """Odometry control: odometry poses (3,) x_m, y_m, theta_rad at the previous and this scan."""
 
     odom_prev: F64
     odom_cur: F64
@@ -89,7 +91,7 @@ class StepHealth:
 class FilterConfig:
     """Every filter setting, with units; defaults are the configuration that localizes Wean.
 
-    - ``n_particles``: particle count.
+    - ``n_particles``: particle count at initialization (and always, when KLD is disabled).
     - ``sensor_model``: "beam" (Thrun Table 6.1) or "likelihood_field" (Table 6.3).
     - ``ray_caster``: "table", "exact", "bresenham" or "marching" (beam model only).
     - ``occupied_threshold``: P(occupied) at or above which a cell stops a ray (the seed's 0.35).
@@ -114,6 +116,7 @@ class FilterConfig:
     beam: BeamModelParams = field(default_factory=BeamModelParams)
     likelihood_field: LikelihoodFieldParams = field(default_factory=LikelihoodFieldParams)
     estimator: EstimatorParams = field(default_factory=EstimatorParams)
+    kld: KldParams = field(default_factory=KldParams)
 
     def __post_init__(self) -> None:
         if self.n_particles < 1:
@@ -123,15 +126,17 @@ class FilterConfig:
 
     def policy(self) -> ResamplePolicy:
         """Return the resample policy these settings describe."""
-        return make_policy(self.resample_on_motion, self.resample_ess_fraction, self.resample_every_n)
+        return make_policy(
+            self.resample_on_motion, self.resample_ess_fraction, self.resample_every_n
+        )
 
 
-class SensorLike:
+class SensorLike(Protocol):
     """Structural type of a sensor model (see mcl.models): ``log_likelihood(p, scan) -> (N,)``."""
 
-    def log_likelihood(self, particles: Particles, scan: Scan) -> F64:  # pragma: no cover
+    def log_likelihood(self, particles: Particles, scan: Scan) -> F64:
         """Return tempered log p(scan | particle) for each particle, float64 (N,)."""
-        raise NotImplementedError
+        ...
 
 
 @dataclass(frozen=True)
@@ -151,8 +156,10 @@ class FreeSpace:
         ix, iy = np.nonzero(mask)
         if ix.size == 0:
             raise ValueError("the map has no free cells to initialize particles in")
-        return FreeSpace(ix.astype(np.int64), iy.astype(np.int64), grid.resolution_m,
-                         grid.origin_x_m, grid.origin_y_m)
+        return FreeSpace(
+            ix.astype(np.int64), iy.astype(np.int64), grid.resolution_m, grid.origin_x_m,
+            grid.origin_y_m,
+        )  # fmt: skip
 
 
 def init_uniform_free(free: FreeSpace, n: int, rng: np.random.Generator) -> Particles:
@@ -223,7 +230,7 @@ class ParticleFilter:
 
     def _moved(self, odom: F64) -> bool:
         assert self.odom_ref is not None
-        rot1, trans, rot2 = odometry_delta(self.odom_ref, odom)
+        _, trans, _ = odometry_delta(self.odom_ref, odom)
         dtheta = abs((odom[2] - self.odom_ref[2] + math.pi) % (2 * math.pi) - math.pi)
         m = self.config.motion
         return trans >= m.update_min_d_m or dtheta >= m.update_min_a_rad
@@ -274,15 +281,18 @@ class ParticleFilter:
             state = PolicyState(moved, ess, len(p), self.n_updates)
             est = estimate_pose(p.x, p.y, p.theta, w, self.config.estimator)
             if self.policy(state):
-                p = p.take(self.resample(w, len(p), self.rng))
+                p = p.take(self._resample_indices(p, w))
                 resampled = True
             self.particles = p
         else:
-            assert self.last_estimate is not None and self.odom_ref is not None
+            assert self.last_estimate is not None and self.last_odom is not None
             prev = self.last_estimate
             moved_pose = compose_delta(prev.pose, self.last_odom, odom)
-            est = Estimate(moved_pose, prev.cov, compose_delta(prev.mean_pose, self.last_odom, odom),
-                           prev.mean_cov, prev.cluster_weight, prev.n_clusters, prev.converged)
+            moved_mean = compose_delta(prev.mean_pose, self.last_odom, odom)
+            est = Estimate(
+                moved_pose, prev.cov, moved_mean, prev.mean_cov, prev.cluster_weight,
+                prev.n_clusters, prev.converged,
+            )  # fmt: skip
         jump = 0.0
         if self.last_estimate is not None and self.last_odom is not None:
             pred = compose_delta(self.last_estimate.pose, self.last_odom, odom)
@@ -296,8 +306,25 @@ class ParticleFilter:
         self.last_odom = odom.copy()
         return est
 
+    def _resample_indices(self, p: Particles, w: F64) -> np.ndarray:
+        """Return ancestor indices: N of them, or a KLD-sized set (Fox 2003) when enabled."""
+        k = self.config.kld
+        if not k.enabled:
+            return self.resample(w, len(p), self.rng)
+        idx = self.resample(w, k.max_particles, self.rng)
+        # KLD-sampling reads candidates in random order: shuffle the (sorted) ancestors.
+        idx = idx[self.rng.permutation(idx.shape[0])]
+        f = self.free
+        nbx = int(math.ceil((int(f.ix.max()) + 1) * f.resolution_m / k.bin_m)) + 1
+        nby = int(math.ceil((int(f.iy.max()) + 1) * f.resolution_m / k.bin_m)) + 1
+        n = kld_count(
+            p.x[idx], p.y[idx], p.theta[idx], f.origin_x_m, f.origin_y_m, nbx, nby, k.bin_m,
+            k.bin_rad, k.epsilon, k.z_quantile, k.min_particles, k.max_particles,
+        )  # fmt: skip
+        return np.sort(idx[:n])
+
     def scan_agreement(self, pose: F64, scan: Scan) -> float:
-        """Return the share of non-max beams whose end point lies within tolerance of an obstacle."""
+        """Return the share of non-max beams whose end point is within tolerance of an obstacle."""
         a = self.agreement
         d = end_point_distances(
             np.asarray(pose, dtype=np.float64), scan.offset, self.beam_angles_rad,

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -25,7 +24,7 @@ from mcl.filter import (
 from mcl.models import Admissible, BeamModel, LikelihoodFieldModel
 from mcl.raycast import RangeTable, make_caster, prepare_ray_map
 from mcl.sensor import ScanGeometry
-from mcl.types import F64, I64, B1, OccupancyGrid, ScanSequence
+from mcl.types import B1, F64, I64, OccupancyGrid, ScanSequence
 
 
 @dataclass(frozen=True)
@@ -72,9 +71,12 @@ def make_sensor(pm: PreparedMap, config: FilterConfig, geometry: ScanGeometry) -
     if config.sensor_model == "likelihood_field":
         a = pm.agreement
         return LikelihoodFieldModel(
-            config.likelihood_field, geometry, pm.admissible, a.dist_m, a.resolution_m, a.origin_x_m, a.origin_y_m
-        )
-    raise ValueError(f"unknown sensor model {config.sensor_model!r}; use 'beam' or 'likelihood_field'")
+            config.likelihood_field, geometry, pm.admissible, a.dist_m, a.resolution_m,
+            a.origin_x_m, a.origin_y_m,
+        )  # fmt: skip
+    raise ValueError(
+        f"unknown sensor model {config.sensor_model!r}; use 'beam' or 'likelihood_field'"
+    )
 
 
 def geometry_of(scans: ScanSequence) -> ScanGeometry:
@@ -145,7 +147,7 @@ def run_filter(
     sensor = make_sensor(pm, config, geometry)
     particles: Particles | None = None
     if initial_pose is not None:
-        cov = initial_cov if initial_cov is not None else np.diag([0.25, 0.25, math.radians(15) ** 2])
+        cov = initial_cov if initial_cov is not None else np.diag([0.25, 0.25, 0.07])
         particles = init_gaussian(np.asarray(initial_pose, float), cov, config.n_particles, rng)
     pf = ParticleFilter(
         config, sensor, pm.free, pm.agreement, geometry.beam_angles_rad(), scans.range_max_m, rng,

@@ -92,7 +92,8 @@ class BeamModel:
                 e = min(s + _CHUNK, len(p))
                 poses = laser_poses(p.x[s:e], p.y[s:e], p.theta[s:e], offset)
                 exp = self.caster.cast_many(poses, self.beam_angles, self.geometry.range_max_m)
-                ll[s:e] = beam_loglik_expected(exp, z_bins, self.table.log_p, self.table.resolution_m)
+                q = self.table.resolution_m
+                ll[s:e] = beam_loglik_expected(exp, z_bins, self.table.log_p, q)
             ll[~self.admissible.contains(p.x, p.y)] = self.off_map_log_p * self.beam_idx.shape[0]
         out: F64 = self.params.tempering * ll
         return out

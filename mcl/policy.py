@@ -1,4 +1,4 @@
-"""Resample policies: when to resample, composable with ``&`` and ``|`` (after Beluga's policies)."""
+"""Resample policies: when to resample, composable with ``&`` and ``|`` (after Beluga)."""
 
 from __future__ import annotations
 
@@ -82,7 +82,9 @@ class AnyOf(ResamplePolicy):
         return any(p(s) for p in self.parts)
 
 
-def make_policy(on_motion: bool = True, ess_fraction: float | None = 0.5, every_n: int = 1) -> ResamplePolicy:
+def make_policy(
+    on_motion: bool = True, ess_fraction: float | None = 0.5, every_n: int = 1
+) -> ResamplePolicy:
     """Return OnMotion & EssBelow(ess_fraction) & EveryN(every_n), leaving out disabled parts."""
     parts: list[ResamplePolicy] = []
     if on_motion:

@@ -39,7 +39,7 @@ def guarded_cumsum(weights: F64) -> F64:
 
 @njit(cache=True)
 def inverse_cdf(cumsum: F64, u_sorted: F64) -> I64:
-    """Return int64 (M,) indices j with cumsum[j-1] <= u < cumsum[j], for sorted u (M,), in O(N+M)."""
+    """Return int64 (M,) indices j with cumsum[j-1] <= u < cumsum[j] for sorted u (M,), O(N+M)."""
     m = u_sorted.shape[0]
     n = cumsum.shape[0]
     out = np.empty(m, dtype=np.int64)
@@ -109,4 +109,5 @@ def normalized_weights(log_w: F64) -> tuple[F64, float]:
 
 def effective_sample_size(weights: F64) -> float:
     """Return Kish's ESS 1 / sum(w^2) of normalized weights (N,)."""
-    return float(1.0 / np.dot(weights, weights))
+    # np.sum, not np.dot: BLAS threads fight Numba's for the cores (measured 6 ms vs 20 us).
+    return float(1.0 / np.sum(weights * weights))

@@ -39,7 +39,7 @@ class BeamModelParams:
     lambda_short_per_m: float = 0.1
     beam_step: int = 2
     tempering: float = 0.1
-    table_resolution_m: float = 0.02
+    table_resolution_m: float = 0.04
 
     def __post_init__(self) -> None:
         w = (self.z_hit, self.z_short, self.z_max, self.z_rand)
@@ -144,16 +144,50 @@ class BeamTable:
 
 def build_beam_table(params: BeamModelParams, range_max_m: float) -> BeamTable:
     """Tabulate log p(z | z*) of the beam model on a (n_bins, n_bins) grid (Thrun Table 6.1)."""
+    from math import erf
+
     q = params.table_resolution_m
     n_regular = int(math.floor(range_max_m / q + 0.5)) + 1
     n = n_regular + 1
-    centres = np.arange(n, dtype=np.float64) * q
-    z = np.minimum(centres, range_max_m - 1e-9)[:, None]
-    z = np.broadcast_to(z, (n, n)).copy()
-    z[-1, :] = range_max_m
-    zstar = np.minimum(centres, range_max_m)[None, :]
-    p = beam_probability(z, zstar, params, range_max_m)
-    return BeamTable(np.log(p).astype(np.float32), q, float(range_max_m))
+    zstar = np.minimum(np.arange(n, dtype=np.float64) * q, range_max_m)
+    s2 = params.sigma_hit_m * math.sqrt(2.0)
+    # Truncation constant of the hit Gaussian on [0, z_max], per z* (erf once per column).
+    mass = np.array([0.5 * (erf((range_max_m - v) / s2) - erf(-v / s2)) for v in zstar.tolist()])
+    eta = 1.0 / np.maximum(mass, 1e-300)
+    zh, zs, zm, zr = params.weights()
+    log_p = _beam_table_kernel(
+        zstar, eta, q, float(range_max_m), zh, zs, zm, zr, params.sigma_hit_m,
+        params.lambda_short_per_m,
+    )  # fmt: skip
+    return BeamTable(log_p, q, float(range_max_m))
+
+
+@njit(cache=True, parallel=True)
+def _beam_table_kernel(
+    zstar: F64, eta: F64, q: float, z_max: float, zh: float, zs: float, zm: float, zr: float,
+    sigma: float, lam: float,
+) -> F32:
+    """Return float32 (n, n) log p(z | z*): rows are z bins (the last one: max readings)."""
+    n = zstar.shape[0]
+    out = np.empty((n, n), dtype=np.float32)
+    norm = 1.0 / (sigma * math.sqrt(2.0 * math.pi))
+    for r in prange(n):
+        is_max = r == n - 1
+        z = z_max if is_max else min(r * q, z_max - 1e-9)
+        for c in range(n):
+            zs_ = zstar[c]
+            d = (z - zs_) / sigma
+            p = zh * eta[c] * norm * math.exp(-0.5 * d * d)
+            if z <= zs_:
+                denom = 1.0 - math.exp(-lam * zs_)
+                if denom > 0.0:
+                    p += zs * lam * math.exp(-lam * z) / denom
+            if is_max:
+                p += zm
+            else:
+                p += zr / z_max
+            out[r, c] = math.log(p)
+    return out
 
 
 @njit(cache=True)
@@ -199,8 +233,12 @@ def beam_loglik_range_table(
     ny = cell_index.shape[1]
     out = np.empty(n)
     bin_per_rad = n_angles / (2.0 * math.pi)
-    inv_q_cm = 1.0 / (table_resolution_m * 100.0)
+    inv_q_cm = np.float32(1.0 / (table_resolution_m * 100.0))
     max_bin = log_p.shape[1] - 2
+    # Beam offsets from the first beam in (fractional) bins, each in [0, n_angles).
+    beam_bins = np.empty(k)
+    for j in range(k):
+        beam_bins[j] = (beam_idx[j] * angle_increment_rad * bin_per_rad) % n_angles
     for i in prange(n):
         rx = int(math.floor((x[i] - origin_x_m) / resolution_m))
         ry = int(math.floor((y[i] - origin_y_m) / resolution_m))
@@ -216,11 +254,16 @@ def beam_loglik_range_table(
         if row < 0:
             out[i] = off_map_log_p * k
             continue
+        # First beam's angle in bins, reduced to [0, n_angles) so that int() is floor below.
         a0 = (lt + angle_min_rad) * bin_per_rad
-        step = angle_increment_rad * bin_per_rad
-        s = 0.0
+        a0 -= math.floor(a0 / n_angles) * n_angles
+        s = np.float32(0.0)
         for j in range(k):
-            a = int(math.floor(a0 + beam_idx[j] * step + 0.5)) % n_angles
+            a = int(a0 + beam_bins[j] + 0.5)
+            if a >= n_angles:
+                a -= n_angles
+                if a >= n_angles:
+                    a -= n_angles
             zb = int(ranges_cm[row, a] * inv_q_cm + 0.5)
             if zb > max_bin:
                 zb = max_bin
@@ -357,4 +400,7 @@ class ScanGeometry:
 
     def beam_angles_rad(self) -> F64:
         """Return float64 (n_beams,) beam angles in the laser frame."""
-        return self.angle_min_rad + self.angle_increment_rad * np.arange(self.n_beams)
+        out = np.asarray(
+            self.angle_min_rad + self.angle_increment_rad * np.arange(self.n_beams), np.float64
+        )
+        return out

@@ -53,7 +53,7 @@ class OccupancyGrid:
         return (~self.unknown) & (self.occupancy < max_occupancy)
 
     def occupied_mask(self, min_occupancy: float = 0.35) -> B1:
-        """Return a bool (nx, ny) mask of cells that stop a ray: P(occupied) >= threshold or unknown."""
+        """Return a bool (nx, ny) mask of cells that stop a ray: P(occ) >= threshold or unknown."""
         return self.unknown | (self.occupancy >= min_occupancy)
 
     def content_hash(self) -> str:
@@ -109,7 +109,10 @@ class ScanSequence:
 
     def beam_angles_rad(self) -> F64:
         """Return float64 (B,) beam angles in the laser frame, radians."""
-        return self.angle_min_rad + self.angle_increment_rad * np.arange(self.n_beams)
+        out = np.asarray(
+            self.angle_min_rad + self.angle_increment_rad * np.arange(self.n_beams), np.float64
+        )
+        return out
 
     def slice(self, start: int, stop: int) -> ScanSequence:
         """Return the scans [start, stop) as a new sequence (copies)."""
@@ -127,7 +130,7 @@ class ScanSequence:
 
 @dataclass(frozen=True)
 class OdometrySequence:
-    """All odometry readings of a log: ``t_ns`` int64 (M,), ``pose`` float64 (M, 3) x_m, y_m, theta_rad."""
+    """All odometry readings of a log: ``t_ns`` int64 (M,), ``pose`` (M, 3) x_m, y_m, theta."""
 
     t_ns: I64
     pose: F64 = field(repr=False)

@@ -1,0 +1,501 @@
+"""Write one localization run as a Rerun recording (.rrd) that opens ready to read.
+
+Everything is sent after the run from whole-run arrays (``send_columns``), on two timelines:
+``step`` (scan index) and ``scan_time`` (the log's clock: a duration from the log's zero, or a
+timestamp when the log is stamped in Unix time). Entities, in map coordinates (metres):
+
+- ``world/map``: the occupancy map as an image, scaled by a static transform (static);
+- ``world/particles``: the particle cloud of each step, thinned, coloured by relative mass;
+- ``world/estimate``: the pose (``/heading`` arrow, ``/covariance`` 2-sigma ellipse) and
+  ``/trajectory`` (the path so far);
+- ``world/scan/end_points``: the scan drawn from the estimate, class ids hit / short / max /
+  unexplained (``world/scan`` holds the annotation context); ``world/scan/expected``: the
+  ray-cast expected end points (optional);
+- ``world/dead_reckoning``: odometry alone, aligned at the first converged pose;
+- ``metrics/*``: ESS, particle count, position spread, scan agreement, compute ms per step;
+- ``info``: a markdown panel with the log, seed, parameters and results.
+
+The map view is Rerun's 2D view: +x to the right and +y *down* the screen (image convention),
+so a counter-clockwise heading turns clockwise on screen.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import tempfile
+import time
+import uuid
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mcl.localize import RunResult
+from mcl.types import F32, F64, OccupancyGrid, ScanSequence
+from recordings.beams import CLASS_NAMES, HIT, MAX, SHORT, UNEXPLAINED, BeamClasses
+from recordings.particles import ParticleHistory
+
+APPLICATION_ID = "wean-mcl"
+STEP = "step"
+SCAN_TIME = "scan_time"
+# Unix-time stamps (ns) are beyond ~3 years; a course log's clock starts near zero.
+_EPOCH_THRESHOLD_NS = 10**17
+
+ENTITIES = (
+    "world/map",
+    "world/particles",
+    "world/estimate",
+    "world/estimate/heading",
+    "world/estimate/covariance",
+    "world/estimate/trajectory",
+    "world/scan/end_points",
+    "world/dead_reckoning",
+    "metrics/ess",
+    "metrics/n_particles",
+    "metrics/spread_m",
+    "metrics/scan_agreement",
+    "metrics/compute_ms",
+    "info",
+)
+
+CLASS_COLORS: dict[int, tuple[int, int, int]] = {
+    HIT: (40, 200, 80),
+    SHORT: (255, 160, 0),
+    MAX: (120, 140, 255),
+    UNEXPLAINED: (235, 40, 40),
+}
+
+# Viridis at 9 stops (sRGB); masses are shown on a log scale from 1/100 to 10x uniform.
+_VIRIDIS = np.array(
+    [
+        (68, 1, 84), (71, 44, 122), (59, 81, 139), (44, 113, 142), (33, 144, 141),
+        (39, 173, 129), (92, 200, 99), (170, 220, 50), (253, 231, 37),
+    ],
+    dtype=np.float64,
+)  # fmt: skip
+MASS_LOG10_RANGE = (-2.0, 1.0)
+_MAX_TRAJECTORY_POINTS = 2000  # per drawn path; longer paths are decimated
+_MAX_TRAJECTORY_ROWS = 1000  # path snapshots; longer runs update the path every few steps
+
+
+@dataclass(frozen=True)
+class RecordingInfo:
+    """What the text panel says: the log, the seed, the parameters and the results."""
+
+    log_name: str
+    source: str
+    seed: int
+    config_toml: str
+    results: Mapping[str, Any]
+
+
+@dataclass(frozen=True)
+class RecordingStats:
+    """What ``write_recording`` wrote."""
+
+    path: Path
+    size_bytes: int
+    seconds: float
+    n_steps: int
+    n_particle_points: int
+
+
+def _viridis_lut(n: int = 256) -> NDArray[np.uint8]:
+    """Return uint8 (n, 3): the viridis stops interpolated to n colours."""
+    v = np.linspace(0.0, len(_VIRIDIS) - 1, n)
+    k = np.minimum(v.astype(np.int64), len(_VIRIDIS) - 2)
+    f = (v - k)[:, None]
+    out: NDArray[np.uint8] = np.rint(_VIRIDIS[k] * (1.0 - f) + _VIRIDIS[k + 1] * f).astype(np.uint8)
+    return out
+
+
+_LUT = _viridis_lut()
+
+
+def mass_colors(mass: F32 | F64) -> NDArray[np.uint8]:
+    """Return uint8 (N, 3) viridis colours of relative masses (log scale, 0.01 .. 10)."""
+    lo, hi = MASS_LOG10_RANGE
+    m = np.asarray(mass, dtype=np.float32)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        v = (np.log10(np.maximum(m, np.float32(1e-30))) - np.float32(lo)) * np.float32(
+            (len(_LUT) - 1) / (hi - lo)
+        )
+    idx = np.clip(np.nan_to_num(v, nan=0.0), 0, len(_LUT) - 1).astype(np.uint8)
+    out: NDArray[np.uint8] = _LUT[idx]
+    return out
+
+
+def map_image(grid: OccupancyGrid) -> NDArray[np.uint8]:
+    """Return the map as a uint8 (ny, nx) grey image: row iy, column ix; free white, walls black.
+
+    Unknown cells are mid grey. Pixel (u, v) = cell (ix, iy), so scaling pixels by the
+    resolution and shifting by the origin puts the image in map coordinates.
+    """
+    img = np.rint(255.0 * (1.0 - np.clip(grid.occupancy, 0.0, 1.0))).astype(np.uint8)
+    img[grid.unknown] = 150
+    return np.ascontiguousarray(img.T)
+
+
+def covariance_ellipses(pose: F64, cov: F64, n_sigma: float = 2.0, n_points: int = 33) -> F32:
+    """Return float32 (S, n_points, 2) closed n-sigma ellipses of the xy covariances (S, 3, 3)."""
+    c = np.asarray(cov, dtype=np.float64)[:, :2, :2]
+    c = 0.5 * (c + np.swapaxes(c, 1, 2))
+    ev, vec = np.linalg.eigh(c)
+    axes = vec * (n_sigma * np.sqrt(np.maximum(ev, 0.0)))[:, None, :]  # columns scaled
+    t = np.linspace(0.0, 2.0 * math.pi, n_points)
+    unit = np.stack([np.cos(t), np.sin(t)])  # (2, n_points)
+    pts = np.einsum("sij,jk->ski", axes, unit) + pose[:, None, :2]
+    out: F32 = pts.astype(np.float32)
+    return out
+
+
+def compose(a: F64, b: F64) -> F64:
+    """Return planar poses ``a (+) b`` for (N, 3) arrays (b expressed in a's frame)."""
+    c, s = np.cos(a[:, 2]), np.sin(a[:, 2])
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[:, 0] = a[:, 0] + c * b[:, 0] - s * b[:, 1]
+    out[:, 1] = a[:, 1] + s * b[:, 0] + c * b[:, 1]
+    out[:, 2] = (a[:, 2] + b[:, 2] + math.pi) % (2.0 * math.pi) - math.pi
+    return out
+
+
+def inverse(a: F64) -> F64:
+    """Return the inverse planar poses of (N, 3) poses."""
+    c, s = np.cos(a[:, 2]), np.sin(a[:, 2])
+    out = np.empty_like(a)
+    out[:, 0] = -c * a[:, 0] - s * a[:, 1]
+    out[:, 1] = s * a[:, 0] - c * a[:, 1]
+    out[:, 2] = -a[:, 2]
+    return out
+
+
+def dead_reckoning(odom: F64, pose: F64, converged: NDArray[np.bool_]) -> tuple[int, F64]:
+    """Return (first converged index or -1, odometry poses (S, 3) moved onto the estimate there).
+
+    The odometry trajectory is rigidly transformed so that its pose at the first converged
+    scan equals the estimate at that scan: what is left between the two is what the filter
+    corrected.
+    """
+    idx = np.flatnonzero(converged)
+    if idx.size == 0:
+        return -1, np.zeros((0, 3))
+    c = int(idx[0])
+    t = compose(pose[c : c + 1], inverse(odom[c : c + 1]))
+    return c, compose(np.repeat(t, odom.shape[0], axis=0), odom)
+
+
+def _time_columns(t_ns: NDArray[np.int64], steps: NDArray[np.int64]) -> list[Any]:
+    import rerun as rr
+
+    if t_ns.size and int(t_ns.min()) > _EPOCH_THRESHOLD_NS:
+        when = rr.TimeColumn(SCAN_TIME, timestamp=t_ns.astype("datetime64[ns]"))
+    else:
+        when = rr.TimeColumn(SCAN_TIME, duration=t_ns.astype("timedelta64[ns]"))
+    return [rr.TimeColumn(STEP, sequence=steps), when]
+
+
+def _growing_paths(xy: F64, first: int, n_steps: int) -> tuple[NDArray[np.int64], list[F32]]:
+    """Return (steps, paths): at each listed step the path xy[first:step + 1], decimated."""
+    stride = max(1, math.ceil((n_steps - first) / _MAX_TRAJECTORY_ROWS))
+    rows = np.arange(first, n_steps, stride, dtype=np.int64)
+    if rows.size and rows[-1] != n_steps - 1:
+        rows = np.append(rows, n_steps - 1)
+    xy32 = xy[:, :2].astype(np.float32)
+    paths = []
+    for r in rows.tolist():
+        seg = xy32[first : r + 1]
+        d = max(1, math.ceil(seg.shape[0] / _MAX_TRAJECTORY_POINTS))
+        if d > 1:
+            seg = np.concatenate([seg[::d], seg[-1:]])
+        if seg.shape[0] == 1:
+            seg = np.concatenate([seg, seg])
+        paths.append(seg)
+    return rows, paths
+
+
+def _markdown(info: RecordingInfo, result: RunResult, counts: Mapping[str, int]) -> str:
+    lines = [f"# {info.log_name}", "", f"- source: `{info.source}`", f"- seed: {info.seed}"]
+    lines += [f"- scans: {len(result.t_ns)}", "", "## Results", ""]
+    lines += ["| | |", "|---|---|"]
+    for key, value in info.results.items():
+        text = f"{value:.4g}" if isinstance(value, float) else str(value)
+        lines.append(f"| {key} | {text} |")
+    total = max(sum(counts.values()), 1)
+    lines += ["", "## Beams (from the estimate)", "", "| class | beams | share |", "|---|---|---|"]
+    for name, n in counts.items():
+        lines.append(f"| {name} | {n} | {n / total:.3f} |")
+    lines += ["", "## Parameters", "", "```toml", info.config_toml.rstrip(), "```", ""]
+    return "\n".join(lines)
+
+
+def make_blueprint(grid: OccupancyGrid) -> Any:
+    """Return the layout: the map view on the left, the time series and the text on the right."""
+    import rerun.blueprint as rrb
+
+    w, h = grid.size_m
+    x0, y0 = grid.origin_x_m, grid.origin_y_m
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Spatial2DView(
+                name="Map",
+                origin="/world",
+                visual_bounds=rrb.VisualBounds2D(x_range=[x0, x0 + w], y_range=[y0, y0 + h]),
+            ),
+            rrb.Vertical(
+                rrb.TimeSeriesView(
+                    name="Scan agreement",
+                    origin="/metrics/scan_agreement",
+                    axis_y=rrb.ScalarAxis(range=(0.0, 1.0)),
+                ),
+                rrb.TimeSeriesView(
+                    name="ESS and particle count",
+                    contents=["/metrics/ess", "/metrics/n_particles"],
+                ),
+                rrb.TimeSeriesView(name="Position spread (m)", origin="/metrics/spread_m"),
+                rrb.TimeSeriesView(name="Compute per step (ms)", origin="/metrics/compute_ms"),
+                rrb.TextDocumentView(name="Run", origin="/info"),
+                row_shares=[1, 1, 1, 1, 1.6],
+            ),
+            column_shares=[3, 2],
+        ),
+        rrb.TimePanel(timeline=SCAN_TIME),
+        rrb.SelectionPanel(state="collapsed"),
+        collapse_panels=False,
+    )
+
+
+def write_recording(
+    path: str | os.PathLike[str],
+    *,
+    scans: ScanSequence,
+    result: RunResult,
+    grid: OccupancyGrid,
+    beams: BeamClasses,
+    info: RecordingInfo,
+    particles: ParticleHistory | None = None,
+    expected_ranges: bool = False,
+    recording_id: str | None = None,
+) -> RecordingStats:
+    """Write the recording of one run to ``path`` (temp file + rename: no partial output)."""
+    import rerun as rr
+
+    start = time.perf_counter()
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
+    os.close(fd)
+    rec = rr.RecordingStream(
+        APPLICATION_ID, recording_id=recording_id or uuid.uuid4().hex, send_properties=True
+    )
+    try:
+        rec.save(tmp_name, default_blueprint=make_blueprint(grid))
+        rec.send_recording_name(f"{info.log_name} seed {info.seed}")
+        n_points = _log_all(rec, scans, result, grid, beams, info, particles, expected_ranges)
+        rec.flush()
+        rec.disconnect()
+        os.chmod(tmp_name, 0o644)
+        os.replace(tmp_name, out)
+    except BaseException:
+        with contextlib.suppress(Exception):
+            rec.disconnect()
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp_name)
+        raise
+    return RecordingStats(
+        path=out,
+        size_bytes=out.stat().st_size,
+        seconds=time.perf_counter() - start,
+        n_steps=len(result.t_ns),
+        n_particle_points=n_points,
+    )
+
+
+def _log_all(
+    rec: Any,
+    scans: ScanSequence,
+    result: RunResult,
+    grid: OccupancyGrid,
+    beams: BeamClasses,
+    info: RecordingInfo,
+    particles: ParticleHistory | None,
+    expected_ranges: bool,
+) -> int:
+    """Log every entity; return the number of particle points written."""
+    import rerun as rr
+
+    s = len(result.t_ns)
+    steps = np.arange(s, dtype=np.int64)
+    times = _time_columns(result.t_ns, steps)
+
+    # --- static: map, styles, annotation context --------------------------------------------
+    rec.log(
+        "world/map",
+        rr.Transform3D(
+            translation=[grid.origin_x_m, grid.origin_y_m, 0.0],
+            scale=[grid.resolution_m, grid.resolution_m, 1.0],
+        ),
+        rr.Image(map_image(grid), color_model="L", draw_order=-20.0),
+        static=True,
+    )
+    rec.log(
+        "world/scan",
+        rr.AnnotationContext(
+            [
+                rr.AnnotationInfo(id=k, label=CLASS_NAMES[k], color=CLASS_COLORS[k])
+                for k in sorted(CLASS_NAMES)
+            ]
+        ),
+        static=True,
+    )
+    rec.log("world/particles", rr.Points2D.from_fields(radii=-1.5, draw_order=20.0), static=True)
+    rec.log(
+        "world/scan/end_points", rr.Points2D.from_fields(radii=-2.0, draw_order=25.0), static=True
+    )
+    rec.log(
+        "world/estimate",
+        rr.Points2D.from_fields(radii=-5.0, draw_order=31.0),
+        static=True,
+    )
+    rec.log(
+        "world/estimate/heading",
+        rr.Arrows2D.from_fields(radii=-1.5, draw_order=32.0, colors=[(255, 255, 255)]),
+        static=True,
+    )
+    rec.log(
+        "world/estimate/covariance",
+        rr.LineStrips2D.from_fields(radii=-1.5, draw_order=30.0, colors=[(255, 60, 200)]),
+        static=True,
+    )
+    rec.log(
+        "world/estimate/trajectory",
+        rr.LineStrips2D.from_fields(radii=-1.5, draw_order=16.0, colors=[(255, 60, 200)]),
+        static=True,
+    )
+    rec.log(
+        "world/dead_reckoning",
+        rr.LineStrips2D.from_fields(radii=-1.5, draw_order=15.0, colors=[(0, 190, 255)]),
+        static=True,
+    )
+    series = {
+        "ess": ("ESS", (230, 120, 20)),
+        "n_particles": ("particles", (120, 120, 120)),
+        "spread_m": ("position spread (m)", (60, 160, 240)),
+        "scan_agreement": ("scan agreement", (40, 200, 80)),
+        "compute_ms": ("compute (ms)", (200, 80, 200)),
+    }
+    for key, (name, color) in series.items():
+        rec.log(
+            f"metrics/{key}", rr.SeriesLines(names=name, colors=[color], widths=1.5), static=True
+        )
+
+    # --- particles ----------------------------------------------------------------------------
+    n_points = 0
+    if particles is not None and len(particles) == s and s:
+        lengths = particles.lengths
+        xy = np.stack([particles.x, particles.y], axis=1)
+        n_points = int(xy.shape[0])
+        rec.send_columns(
+            "world/particles",
+            indexes=times,
+            columns=rr.Points2D.columns(positions=xy, colors=mass_colors(particles.mass)).partition(
+                lengths
+            ),
+        )
+
+    if s:
+        # --- estimate: pose, heading, covariance ellipse, growing trajectory ------------------
+        pose = result.pose
+        conv_color = np.where(
+            result.converged[:, None], np.array([[255, 60, 200]]), np.array([[255, 200, 0]])
+        ).astype(np.uint8)
+        rec.send_columns(
+            "world/estimate",
+            indexes=times,
+            columns=rr.Points2D.columns(positions=pose[:, :2], colors=conv_color),
+        )
+        heading = 0.8 * np.stack([np.cos(pose[:, 2]), np.sin(pose[:, 2])], axis=1)
+        rec.send_columns(
+            "world/estimate/heading",
+            indexes=times,
+            columns=rr.Arrows2D.columns(origins=pose[:, :2], vectors=heading),
+        )
+        ellipses = covariance_ellipses(pose, result.cov)
+        rec.send_columns(
+            "world/estimate/covariance",
+            indexes=times,
+            columns=rr.LineStrips2D.columns(strips=ellipses),
+        )
+        rows, paths = _growing_paths(pose, 0, s)
+        rec.send_columns(
+            "world/estimate/trajectory",
+            indexes=_time_columns(result.t_ns[rows], rows),
+            columns=rr.LineStrips2D.columns(strips=paths),
+        )
+
+        # --- dead reckoning -----------------------------------------------------------------
+        first, dr = dead_reckoning(scans.odom, pose, result.converged)
+        if first >= 0:
+            rows, paths = _growing_paths(dr, first, s)
+            rec.send_columns(
+                "world/dead_reckoning",
+                indexes=_time_columns(result.t_ns[rows], rows),
+                columns=rr.LineStrips2D.columns(strips=paths),
+            )
+
+        # --- scan end points ------------------------------------------------------------------
+        b = beams.end_points.shape[1]
+        rec.send_columns(
+            "world/scan/end_points",
+            indexes=times,
+            columns=rr.Points2D.columns(
+                positions=beams.end_points.reshape(-1, 2),
+                class_ids=beams.classes.reshape(-1).astype(np.uint16),
+            ).partition(np.full(s, b)),
+        )
+        if expected_ranges:
+            rec.log(
+                "world/scan/expected",
+                rr.Points2D.from_fields(radii=-1.5, draw_order=24.0, colors=[(200, 200, 200)]),
+                static=True,
+            )
+            rec.send_columns(
+                "world/scan/expected",
+                indexes=times,
+                columns=rr.Points2D.columns(positions=beams.expected_points.reshape(-1, 2))
+                .partition(np.full(s, b)),
+            )  # fmt: skip
+
+        # --- time series ----------------------------------------------------------------------
+        metrics: dict[str, F64] = {
+            "ess": result.ess,
+            "n_particles": result.n_particles.astype(np.float64),
+            "spread_m": result.spread_m,
+            "scan_agreement": result.scan_agreement,
+            "compute_ms": result.compute_ms,
+        }
+        for key, values in metrics.items():
+            ok = np.isfinite(values)
+            if not ok.any():
+                continue
+            rec.send_columns(
+                f"metrics/{key}",
+                indexes=_time_columns(result.t_ns[ok], steps[ok]),
+                columns=rr.Scalars.columns(scalars=values[ok]),
+            )
+
+    rec.log(
+        "info",
+        rr.TextDocument(_markdown(info, result, beams.counts()), media_type="text/markdown"),
+        static=True,
+    )
+    return n_points
+
+
+def entity_paths(expected_ranges: bool = False) -> Sequence[str]:
+    """Return the entity paths a recording holds (``world/scan/expected`` if asked for)."""
+    return (*ENTITIES, "world/scan/expected") if expected_ranges else ENTITIES

@@ -1,0 +1,37 @@
+"""Layering: the filter package imports no I/O, recording or application layer.
+
+``mcl`` must not pull in Rerun, MCAP, the converters or the pipeline (they depend on ``mcl``,
+not the other way round). Checked in a fresh interpreter so that nothing the test session
+imported already can hide a violation.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[2]
+FORBIDDEN = ("rerun", "mcap", "mcap_ros2", "converters", "pipeline")
+
+SCRIPT = """
+import json, sys
+import mcl, mcl.filter, mcl.localize, mcl.models, mcl.raycast
+import mcl.distance, mcl.estimate, mcl.motion, mcl.policy, mcl.resample, mcl.sensor, mcl.types
+print(json.dumps(sorted(sys.modules)))
+"""
+
+
+def test_mcl_imports_no_io_or_app_layers() -> None:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(REPO), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+    out = subprocess.run(
+        [sys.executable, "-c", SCRIPT], cwd=REPO, env=env, capture_output=True, text=True,
+        timeout=120, check=True,
+    ).stdout  # fmt: skip
+    modules = json.loads(out.strip().splitlines()[-1])
+    assert "mcl.localize" in modules
+    bad = sorted(m for m in modules if m.split(".")[0] in FORBIDDEN)
+    assert not bad, f"mcl imports {bad}"

@@ -1,0 +1,312 @@
+"""Sensor models: the beam density (Thrun Table 6.1), its table, and zero-noise scoring in a room.
+
+The room test ray-casts an exact scan (mcl.raycast's exact caster) from the laser at the true
+pose, then scores the true pose against displaced ones (0.3 m, 10 deg) with every sensor model:
+the beam model over every registered ray caster (the "table" caster through the fused range-
+table kernel, the others through ``make_caster``) and the likelihood field.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from mcl.filter import FilterConfig, Particles, Scan
+from mcl.localize import make_sensor, prepare_map
+from mcl.models import BeamModel, laser_poses
+from mcl.raycast import CASTER_NAMES, RangeTable, make_caster
+from mcl.sensor import (
+    BeamModelParams,
+    BeamTable,
+    LikelihoodFieldParams,
+    ScanGeometry,
+    beam_probability,
+    build_beam_table,
+)
+from mcl.types import OccupancyGrid
+from tests.mcl.conftest import (
+    ROOM_GEOMETRY,
+    ROOM_LASER_OFFSET,
+    ROOM_RANGE_MAX_M,
+    ROOM_TRUE_POSE,
+)
+
+WEAN_MAX = 81.83  # robotdata1's range_max_m
+TINY = 1e-12  # z_rand must be > 0: isolate one component with the others (almost) off
+
+
+def phi(x: float) -> float:
+    return 0.5 * (1.0 + math.erf(x / math.sqrt(2.0)))
+
+
+def integrate(p_of_z, z_max: float, dz: float = 2e-4) -> float:  # type: ignore[no-untyped-def]
+    """Midpoint rule over [0, z_max): the density has kinks and one jump (p_short at z*)."""
+    z = (np.arange(round(z_max / dz)) + 0.5) * dz
+    return float(np.sum(p_of_z(z)) * dz)
+
+
+# Beam density ---------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("zstar", [0.05, 0.5, 3.0, 20.0, 60.0, WEAN_MAX - 0.1, WEAN_MAX, 100.0])
+@pytest.mark.parametrize(
+    "params",
+    [BeamModelParams(), BeamModelParams(z_hit=0.5, z_short=0.3, z_max=0.1, z_rand=0.1,
+                                        sigma_hit_m=0.05, lambda_short_per_m=1.5)],
+    ids=["default", "sharp"],
+)  # fmt: skip
+def test_beam_probability_integrates_to_one(zstar: float, params: BeamModelParams) -> None:
+    """Integral over [0, z_max) plus the max-range point mass (weight z_max) is 1."""
+    total = integrate(lambda z: beam_probability(z, zstar, params, WEAN_MAX), WEAN_MAX)
+    assert total + params.weights()[2] == pytest.approx(1.0, abs=2e-3)
+
+
+@pytest.mark.parametrize("zstar", [0.0, 0.1, 2.0, WEAN_MAX - 0.2, WEAN_MAX])
+def test_truncated_gaussian_normalization(zstar: float) -> None:
+    p = BeamModelParams(z_hit=1.0, z_short=0.0, z_max=0.0, z_rand=TINY, sigma_hit_m=0.2)
+    s = p.sigma_hit_m
+    mass = phi((WEAN_MAX - zstar) / s) - phi(-zstar / s)
+    z = np.array([0.0, zstar, zstar + 0.1, zstar - 0.15, WEAN_MAX - 1e-6])
+    z = z[(z >= 0) & (z < WEAN_MAX)]
+    want = np.exp(-0.5 * ((z - zstar) / s) ** 2) / (s * math.sqrt(2 * math.pi)) / mass
+    np.testing.assert_allclose(beam_probability(z, zstar, p, WEAN_MAX), want, rtol=1e-9, atol=1e-10)
+    assert integrate(lambda v: beam_probability(v, zstar, p, WEAN_MAX), WEAN_MAX) == pytest.approx(
+        1.0, abs=1e-3
+    )
+    # Outside [0, z_max] the hit part vanishes.
+    assert beam_probability(np.array([-0.01]), zstar, p, WEAN_MAX)[0] == 0.0
+
+
+@pytest.mark.parametrize("zstar", [0.3, 4.0, 50.0])
+def test_p_short_is_zero_beyond_zstar(zstar: float) -> None:
+    p = BeamModelParams(z_hit=0.0, z_short=1.0, z_max=0.0, z_rand=TINY, lambda_short_per_m=0.5)
+    lam = p.lambda_short_per_m
+    below = np.linspace(0.0, zstar, 50)
+    want = lam * np.exp(-lam * below) / (1.0 - math.exp(-lam * zstar))
+    np.testing.assert_allclose(
+        beam_probability(below, zstar, p, WEAN_MAX), want, rtol=1e-9, atol=1e-12
+    )
+    above = np.linspace(zstar + 1e-6, WEAN_MAX, 50)
+    assert np.all(beam_probability(above, zstar, p, WEAN_MAX) < 1e-12)
+
+
+def test_max_and_rand_components() -> None:
+    pm = BeamModelParams(z_hit=0.0, z_short=0.0, z_max=1.0, z_rand=TINY)
+    got = beam_probability(np.array([0.0, 10.0, WEAN_MAX, WEAN_MAX + 5]), 10.0, pm, WEAN_MAX)
+    np.testing.assert_allclose(got, [0.0, 0.0, 1.0, 1.0], atol=1e-12)
+    pr = BeamModelParams(z_hit=0.0, z_short=0.0, z_max=0.0, z_rand=1.0)
+    got = beam_probability(np.array([0.0, 10.0, WEAN_MAX - 1e-3, WEAN_MAX]), 10.0, pr, WEAN_MAX)
+    np.testing.assert_allclose(got, [1 / WEAN_MAX] * 3 + [0.0])
+
+
+def test_params_validation() -> None:
+    with pytest.raises(ValueError):
+        BeamModelParams(z_rand=0.0)
+    with pytest.raises(ValueError):
+        BeamModelParams(z_hit=-0.1)
+    with pytest.raises(ValueError):
+        BeamModelParams(beam_step=0)
+    with pytest.raises(ValueError):
+        LikelihoodFieldParams(z_rand=0.0)
+    assert sum(BeamModelParams(1, 1, 1, 1).weights()) == pytest.approx(1.0)
+
+
+# Beam table -----------------------------------------------------------------------------------
+
+TABLE_MAX = ROOM_RANGE_MAX_M
+
+
+TABLE_PARAMS = [
+    dataclasses.replace(BeamModelParams(), table_resolution_m=0.02),
+    BeamModelParams(),  # whatever the default resolution is
+    dataclasses.replace(BeamModelParams(), sigma_hit_m=0.1, table_resolution_m=0.01),
+]
+
+
+@pytest.fixture(scope="module", params=TABLE_PARAMS, ids=["q0.02", "default", "sharp-q0.01"])
+def params_table(request: pytest.FixtureRequest) -> tuple[BeamModelParams, BeamTable]:
+    params: BeamModelParams = request.param
+    return params, build_beam_table(params, TABLE_MAX)
+
+
+def test_beam_table_layout_and_bins(params_table: tuple[BeamModelParams, BeamTable]) -> None:
+    params, table = params_table
+    q = table.resolution_m
+    n = table.n_bins
+    assert q == params.table_resolution_m and table.range_max_m == TABLE_MAX
+    assert n == math.floor(TABLE_MAX / q + 0.5) + 2  # regular bins 0..z_max, + max bin
+    assert table.log_p.shape == (n, n) and table.log_p.dtype == np.float32
+    assert np.isfinite(table.log_p).all()
+    r = np.array([0.0, 0.49 * q, 0.51 * q, 1.0, 3.333, TABLE_MAX - 1e-4, TABLE_MAX, TABLE_MAX + 2])
+    b = table.z_bins(r)
+    assert b.dtype == np.int32
+    want = [0, 0, 1, round(1.0 / q), math.floor(3.333 / q + 0.5), n - 2, n - 1, n - 1]
+    np.testing.assert_array_equal(b, want)
+    if q == 0.02:  # by hand
+        np.testing.assert_array_equal(b[:5], [0, 0, 1, 50, 167])
+    # float32 readings at exactly the float32 range_max also land in the max bin
+    r32 = np.float32(7.83)  # not representable: float32(7.83) != 7.83
+    t32 = build_beam_table(params, float(r32))
+    got = t32.z_bins(np.array([r32], dtype=np.float32))
+    assert got[0] == t32.n_bins - 1
+
+
+def test_beam_table_equals_the_formula_at_bin_centres(
+    params_table: tuple[BeamModelParams, BeamTable],
+) -> None:
+    params, table = params_table
+    q, n = table.resolution_m, table.n_bins
+    rng = np.random.default_rng(0)
+    kz = rng.integers(0, n - 1, 500)
+    kzs = rng.integers(0, n - 1, 500)
+    z = np.minimum(kz * q, TABLE_MAX - 1e-9)
+    zs = np.minimum(kzs * q, TABLE_MAX)
+    want = np.log(beam_probability(z, zs, params, TABLE_MAX)).astype(np.float32)
+    np.testing.assert_allclose(table.log_p[kz, kzs], want, rtol=1e-6)
+    # The last row is the max-range reading: z_max point mass (+ densities evaluated at z_max).
+    last = np.log(
+        beam_probability(np.full(n - 1, TABLE_MAX), np.arange(n - 1) * q, params, TABLE_MAX)
+    )
+    np.testing.assert_allclose(table.log_p[n - 1, : n - 1], last.astype(np.float32), rtol=1e-6)
+
+
+def test_tabulated_matches_direct_within_table_resolution(
+    params_table: tuple[BeamModelParams, BeamTable],
+) -> None:
+    """At random (z, z*), the table's value is log p over its bin cell (a +-q/2 box)."""
+    params, table = params_table
+    q, n = table.resolution_m, table.n_bins
+    rng = np.random.default_rng(1)
+    m = 400
+    zs = rng.uniform(0.0, TABLE_MAX, m)
+    z = np.clip(zs + rng.normal(0.0, 0.5, m), 0.0, TABLE_MAX - 1e-6)  # concentrate near z*
+    kz = table.z_bins(z)
+    kzs = np.minimum(np.floor(zs / q + 0.5).astype(np.int64), n - 2)  # as the kernels bin z*
+    got = table.log_p[kz, kzs].astype(np.float64)
+    direct = np.log(beam_probability(z, zs, params, TABLE_MAX))
+    # Range of log p over each (z, z*) cell, from a 9 x 9 sub-grid.
+    off = np.linspace(-q / 2, q / 2, 9)
+    cz = np.clip(kz[:, None, None] * q + off[None, :, None], 0.0, TABLE_MAX - 1e-9)
+    czs = np.clip(kzs[:, None, None] * q + off[None, None, :], 0.0, TABLE_MAX)
+    sub = np.log(beam_probability(cz, czs, params, TABLE_MAX))
+    lo, hi = sub.min(axis=(1, 2)), sub.max(axis=(1, 2))
+    slack = 1e-4 + 0.1 * (hi - lo)
+    assert np.all(got >= lo - slack) and np.all(got <= hi + slack)
+    assert np.all(np.abs(got - direct) <= (hi - lo) + slack)
+    # Typical error: half a bin in z and in z* times the hit Gaussian's log slope near z*.
+    assert float(np.median(np.abs(got - direct))) < q / params.sigma_hit_m
+
+
+# Synthetic room: the true pose scores best ----------------------------------------------------
+
+DISPLACEMENTS = [
+    (0.3, 0.0, 0.0), (-0.3, 0.0, 0.0), (0.0, 0.3, 0.0), (0.0, -0.3, 0.0),
+    (0.0, 0.0, math.radians(10)), (0.0, 0.0, -math.radians(10)),
+    (0.3 / math.sqrt(2), 0.3 / math.sqrt(2), math.radians(10)),
+    (-0.3 / math.sqrt(2), 0.3 / math.sqrt(2), -math.radians(10)),
+]  # fmt: skip
+MODELS = [("beam", c) for c in CASTER_NAMES] + [("likelihood_field", "exact")]
+MODEL_IDS = [f"beam-{c}" for c in CASTER_NAMES] + ["likelihood_field"]
+
+
+def exact_scan(grid: OccupancyGrid, pose: np.ndarray, geometry: ScanGeometry) -> np.ndarray:
+    """Return float64 (B,) exact ranges from the laser at robot ``pose`` (3,)."""
+    lp = laser_poses(pose[:1], pose[1:2], pose[2:3], ROOM_LASER_OFFSET)
+    caster = make_caster("exact", grid)
+    out = caster.cast_many(lp, geometry.beam_angles_rad(), geometry.range_max_m)
+    return out[0].astype(np.float64)
+
+
+def room_sensor(room: OccupancyGrid, table: RangeTable, model: str, caster: str, beam_step: int):  # type: ignore[no-untyped-def]
+    cfg = FilterConfig(
+        sensor_model=model, ray_caster=caster,
+        beam=dataclasses.replace(BeamModelParams(), beam_step=beam_step),
+        likelihood_field=dataclasses.replace(LikelihoodFieldParams(), beam_step=beam_step),
+    )  # fmt: skip
+    pm = prepare_map(room, cfg, table)
+    return make_sensor(pm, cfg, ROOM_GEOMETRY)
+
+
+def particles_at(poses: np.ndarray) -> Particles:
+    p = np.ascontiguousarray(poses, dtype=np.float64)
+    n = p.shape[0]
+    return Particles(p[:, 0].copy(), p[:, 1].copy(), p[:, 2].copy(), np.full(n, -math.log(n)))
+
+
+def test_the_room_scan_is_sane(room: OccupancyGrid) -> None:
+    z = exact_scan(room, ROOM_TRUE_POSE, ROOM_GEOMETRY)
+    assert z.shape == (180,) and (z > 0.05).all() and (z < math.hypot(6, 4)).all()
+
+
+@pytest.mark.parametrize("beam_step", [1, 2])
+@pytest.mark.parametrize(("model", "caster"), MODELS, ids=MODEL_IDS)
+def test_true_pose_scores_best(
+    room: OccupancyGrid, room_table: RangeTable, model: str, caster: str, beam_step: int
+) -> None:
+    sensor = room_sensor(room, room_table, model, caster, beam_step)
+    z = exact_scan(room, ROOM_TRUE_POSE, ROOM_GEOMETRY)
+    poses = np.vstack([ROOM_TRUE_POSE, ROOM_TRUE_POSE + np.array(DISPLACEMENTS)])
+    ll = sensor.log_likelihood(particles_at(poses), Scan(z, ROOM_LASER_OFFSET.copy()))
+    assert ll.shape == (poses.shape[0],) and np.isfinite(ll).all()
+    assert ll[0] > ll[1:].max(), (ll[0], ll[1:])
+    # Every displacement costs something clear, not a rounding-level difference.
+    assert (ll[0] - ll[1:]).min() > 0.05 * abs(ll[0] - ll[1:].mean())
+
+
+@pytest.mark.parametrize(("model", "caster"), MODELS, ids=MODEL_IDS)
+def test_off_map_and_in_wall_particles_score_the_floor(
+    room: OccupancyGrid, room_table: RangeTable, model: str, caster: str
+) -> None:
+    sensor = room_sensor(room, room_table, model, caster, 2)
+    cfg = FilterConfig()
+    z = exact_scan(room, ROOM_TRUE_POSE, ROOM_GEOMETRY)
+    poses = np.array([[-1.0, 1.0, 0.0], [4.3, 2.7, 0.0], [0.02, 2.0, 1.0], ROOM_TRUE_POSE])
+    ll = sensor.log_likelihood(particles_at(poses), Scan(z, ROOM_LASER_OFFSET.copy()))
+    k = len(range(0, 180, 2))
+    if model == "beam":
+        zr = cfg.beam.weights()[3]
+        temp = cfg.beam.tempering
+    else:
+        lf = cfg.likelihood_field
+        zr, temp = lf.z_rand / (lf.z_hit + lf.z_rand), lf.tempering
+    floor = temp * k * (math.log(zr / ROOM_RANGE_MAX_M) - 1.0)
+    np.testing.assert_allclose(ll[:3], floor, rtol=1e-6)
+    assert ll[3] > floor
+
+
+def test_fused_table_kernel_matches_the_table_caster_path(
+    room: OccupancyGrid, room_table: RangeTable
+) -> None:
+    """BeamModel(range_table=...) (fused kernel) ~ BeamModel(caster=table caster) (chunked)."""
+    cfg = FilterConfig()
+    pm = prepare_map(room, cfg, room_table)
+    fused = BeamModel(cfg.beam, ROOM_GEOMETRY, pm.admissible, range_table=room_table)
+    chunked = BeamModel(
+        cfg.beam, ROOM_GEOMETRY, pm.admissible, caster=make_caster("table", range_table=room_table)
+    )
+    rng = np.random.default_rng(0)
+    k = rng.integers(0, pm.free.ix.shape[0], 3000)
+    poses = np.stack(
+        [(pm.free.ix[k] + rng.random(k.size)) * room.resolution_m,
+         (pm.free.iy[k] + rng.random(k.size)) * room.resolution_m,
+         rng.uniform(-math.pi, math.pi, k.size)], axis=1,
+    )  # fmt: skip
+    lp = laser_poses(poses[:, 0], poses[:, 1], poses[:, 2], ROOM_LASER_OFFSET)
+    ix = np.floor(lp[:, 0] / room.resolution_m).astype(int)
+    iy = np.floor(lp[:, 1] / room.resolution_m).astype(int)
+    nx, ny = room.shape
+    inside = (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)
+    keep = np.zeros(len(ix), dtype=bool)
+    # Laser in a tabled cell (the fused kernel scores the floor otherwise).
+    keep[inside] = room_table.cell_index[ix[inside], iy[inside]] >= 0
+    p = particles_at(poses[keep])
+    scan = Scan(exact_scan(room, ROOM_TRUE_POSE, ROOM_GEOMETRY), ROOM_LASER_OFFSET.copy())
+    a = fused.log_likelihood(p, scan)
+    b = chunked.log_likelihood(p, scan)
+    # Same table, same bins; only z* bin rounding at odd centimetres may differ (float32 m).
+    # Measured: max 0.37, median 0.03 on values of magnitude >= 2.3 (tempered log-likelihoods).
+    np.testing.assert_allclose(a, b, rtol=0.02, atol=0.5)
+    assert float(np.median(np.abs(a - b))) < 0.1

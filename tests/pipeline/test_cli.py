@@ -1,0 +1,111 @@
+"""The `mcl` CLI: run on a small course log, config commands, convert, one-line errors."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from mcl.filter import FilterConfig
+from pipeline.cli import app
+from pipeline.config import DEFAULT_CONFIG_PATH
+from tests.recordings._data import small_course_log
+
+runner = CliRunner()
+
+FAST_TOML = '[filter]\nsensor_model = "likelihood_field"\n' + (
+    "[kld]\nenabled = false\n" if hasattr(FilterConfig(), "kld") else ""
+)
+
+
+@pytest.fixture(scope="module")
+def small_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return small_course_log(tmp_path_factory.mktemp("log") / "small.log")
+
+
+@pytest.fixture(scope="module")
+def fast_toml(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("cfg") / "fast.toml"
+    path.write_text(FAST_TOML)
+    return path
+
+
+def test_run_writes_every_output(small_log: Path, fast_toml: Path, tmp_path: Path) -> None:
+    out = tmp_path / "o"
+    args = [
+        "run", str(small_log), "--particles", "500", "--seed", "2", "--config", str(fast_toml),
+        "-o", str(out / "r.rrd"), "--trajectory", str(out / "r.tum"),
+        "--mcap-out", str(out / "r.mcap"), "--summary-json", str(out / "r.json"),
+        "--max-recorded-particles", "100", "--expected-ranges",
+    ]  # fmt: skip
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    summary = json.loads((out / "r.json").read_text())
+    n = summary["n_scans"]
+    assert n > 50 and summary["n_particles"] == 500 and summary["seed"] == 2
+    assert len((out / "r.tum").read_text().splitlines()) == n
+    assert (out / "r.rrd").stat().st_size > 0 and (out / "r.mcap").stat().st_size > 0
+    assert f"small: {n} scans, 500 particles" in result.stdout
+    assert "mean scan agreement" in result.stdout and "wall time" in result.stdout
+
+
+def test_require_localized_fails_a_run_that_did_not(small_log: Path, fast_toml: Path) -> None:
+    args = [
+        "run", str(small_log), "--config", str(fast_toml), "--particles", "100", "--scans", "3",
+        "--no-recording", "--no-progress", "--require-localized",
+    ]  # fmt: skip
+    result = runner.invoke(app, args)
+    assert result.exit_code == 3, result.output
+    assert "did not localize" in result.output
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["run", "robotdata9"], "no such file or bundled log"),
+        (["run", "robotdata1", "--initial-pose", "1,2"], "--initial-pose"),
+        (["run", "robotdata1", "--config", "/nonexistent.toml"], "no such config file"),
+        (["run", "robotdata1", "--scans", "x"], "--scans"),
+        (["run", "robotdata1", "--particles", "0"], "--particles"),
+    ],
+)
+def test_errors_are_one_line(args: list[str], needle: str) -> None:
+    result = runner.invoke(app, [*args, "--no-progress"])
+    assert result.exit_code == 1
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and needle in lines[0], lines
+
+
+def test_bad_config_key_names_file_and_key(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[motion]\nalpha9 = 1.0\n")
+    result = runner.invoke(app, ["run", "robotdata1", "--config", str(bad), "--no-progress"])
+    assert result.exit_code == 1
+    assert f"{bad}: [motion] unknown key 'alpha9'" in result.stderr
+
+
+def test_config_show_prints_the_shipped_defaults() -> None:
+    result = runner.invoke(app, ["config", "show"])
+    assert result.exit_code == 0
+    assert result.stdout == DEFAULT_CONFIG_PATH.read_text(encoding="utf-8")
+
+
+def test_config_show_of_a_file(fast_toml: Path) -> None:
+    result = runner.invoke(app, ["config", "show", "--config", str(fast_toml)])
+    assert result.exit_code == 0
+    assert 'sensor_model = "likelihood_field"' in result.stdout
+
+
+def test_config_write_defaults(tmp_path: Path) -> None:
+    out = tmp_path / "d.toml"
+    result = runner.invoke(app, ["config", "write-defaults", str(out)])
+    assert result.exit_code == 0 and out.read_text() == DEFAULT_CONFIG_PATH.read_text()
+
+
+def test_convert_still_works(small_log: Path, tmp_path: Path) -> None:
+    out = tmp_path / "c.mcap"
+    result = runner.invoke(app, ["convert", str(small_log), "-o", str(out)])
+    assert result.exit_code == 0, result.output
+    assert out.is_file() and "small:" in result.stdout

@@ -1,0 +1,156 @@
+"""Filter configuration TOML: the shipped defaults, round trips and precise errors."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import pytest
+
+from converters.errors import InputError
+from mcl.filter import FilterConfig
+from pipeline import config as pc
+
+
+def write(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "user.toml"
+    path.write_text(text)
+    return path
+
+
+def test_shipped_defaults_file_is_the_rendered_defaults() -> None:
+    shipped = pc.DEFAULT_CONFIG_PATH.read_text(encoding="utf-8")
+    assert shipped == pc.render_defaults(), (
+        "pipeline/default_config.toml is stale: regenerate it with `mcl config write-defaults`"
+    )
+
+
+def test_defaults_round_trip() -> None:
+    data = pc.tomllib.loads(pc.render_defaults())
+    assert pc.parse_config(data) == FilterConfig()
+    assert pc.load_config(pc.DEFAULT_CONFIG_PATH) == FilterConfig()
+    nested = {
+        f.name
+        for f in dataclasses.fields(FilterConfig)
+        if dataclasses.is_dataclass(f.default_factory)
+    }  # every nested settings dataclass is a table of its own
+    assert {"motion", "beam", "likelihood_field", "estimator"} <= nested
+    assert set(data) == {"filter"} | nested
+
+
+def test_every_parameter_is_in_the_file_with_a_comment() -> None:
+    text = pc.render_defaults()
+    lines = text.splitlines()
+    values = pc.config_to_dict(FilterConfig())
+    for section, fields in values.items():
+        for name in fields:
+            assert pc.field_doc(section, name), f"[{section}] {name} has no documentation"
+            idx = next(
+                i for i, line in enumerate(lines) if line.startswith(f"{name} = ")
+            )  # the first occurrence is enough to check that comments precede keys
+            assert lines[idx - 1].startswith("# ")
+    top = {f.name for f in dataclasses.fields(FilterConfig)}
+    assert set(values["filter"]) | (set(values) - {"filter"}) == top
+
+
+def test_units_are_stated() -> None:
+    for (section, name), text in pc.FIELD_DOCS.items():
+        if name.endswith("_m"):
+            assert "(m" in text or "m)" in text or "m;" in text, (section, name, text)
+        if name.endswith("_rad"):
+            assert "rad" in text, (section, name, text)
+
+
+def test_docstring_fallback(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(pc, "FIELD_DOCS", {})
+    assert pc.field_doc("beam", "sigma_hit_m").startswith("Standard deviation of the hit Gauss")
+    assert pc.field_doc("beam", "z_short") == pc.field_doc("beam", "z_hit")  # "``a``, ``b``: .."
+
+
+def test_docstring_entry_forms() -> None:
+    class Demo:
+        """Demo.
+
+        - ``a``: first, continued
+          on the next line.
+        - ``b``, ``c`` (None: off): shared.
+        - ``d`` / ``e``: slashed.
+        """
+
+    got = pc._docstring_entries(Demo)
+    assert got == {
+        "a": "First, continued on the next line.",
+        "b": "Shared.",
+        "c": "Shared.",
+        "d": "Slashed.",
+        "e": "Slashed.",
+    }
+
+
+def test_partial_file_keeps_other_defaults(tmp_path: Path) -> None:
+    path = write(
+        tmp_path,
+        '[filter]\nn_particles = 123\nresampler = "stratified"\n[beam]\nsigma_hit_m = 1\n',
+    )
+    cfg = pc.load_config(path)
+    assert cfg.n_particles == 123 and cfg.resampler == "stratified"
+    assert cfg.beam.sigma_hit_m == 1.0 and isinstance(cfg.beam.sigma_hit_m, float)
+    assert cfg.beam.z_hit == FilterConfig().beam.z_hit
+    assert cfg.motion == FilterConfig().motion
+
+
+def test_false_turns_an_optional_setting_off(tmp_path: Path) -> None:
+    cfg = pc.load_config(write(tmp_path, "[filter]\nresample_ess_fraction = false\n"))
+    assert cfg.resample_ess_fraction is None
+    text = pc.render_config(cfg)
+    assert "resample_ess_fraction = false" in text
+    assert pc.parse_config(pc.tomllib.loads(text)) == cfg
+
+
+def test_non_default_config_round_trips() -> None:
+    base = FilterConfig()
+    cfg = dataclasses.replace(
+        base,
+        n_particles=77,
+        sensor_model="likelihood_field",
+        motion=dataclasses.replace(base.motion, alpha2=0.123456789012345),
+        estimator=dataclasses.replace(base.estimator, cell_rad=0.1),
+    )
+    assert pc.parse_config(pc.tomllib.loads(pc.render_config(cfg, title="x"))) == cfg
+
+
+@pytest.mark.parametrize(
+    ("text", "needle"),
+    [
+        ("[filter]\nn_particle = 5\n", "[filter] unknown key 'n_particle'"),
+        ("[beams]\nz_hit = 1.0\n", "unknown table [beams]"),
+        ("[filter]\nn_particles = 1.5\n", "[filter] n_particles: expected int"),
+        ("[filter]\nn_particles = true\n", "[filter] n_particles: expected int"),
+        ('[motion]\nalpha1 = "big"\n', "[motion] alpha1: expected float"),
+        ("[filter]\nresample_on_motion = 1\n", "[filter] resample_on_motion: expected bool"),
+        ('[filter]\nsensor_model = "laser"\n', "[filter] sensor_model: 'laser' is not one of"),
+        ('[filter]\nresampler = "best"\n', "[filter] resampler: 'best' is not one of"),
+        ("[beam]\nz_rand = 0.0\n", "[beam] z_rand must be > 0"),
+        ("[filter]\nn_particles = 0\n", "[filter] n_particles must be >= 1"),
+        ("filter = 3\n", "expected a table [filter]"),
+        ("[filter\n", "not valid TOML"),
+    ],
+)
+def test_errors_name_file_and_key(tmp_path: Path, text: str, needle: str) -> None:
+    path = write(tmp_path, text)
+    with pytest.raises(InputError) as err:
+        pc.load_config(path)
+    message = str(err.value)
+    assert message.startswith(str(path)), message
+    assert needle in message, message
+    assert "\n" not in message
+
+
+def test_missing_file(tmp_path: Path) -> None:
+    with pytest.raises(InputError, match="no such config file"):
+        pc.load_config(tmp_path / "nope.toml")
+
+
+def test_write_defaults(tmp_path: Path) -> None:
+    out = pc.write_defaults(tmp_path / "d.toml")
+    assert out.read_text() == pc.render_defaults()

@@ -1,0 +1,256 @@
+"""Rerun recordings of a short run, read back with Rerun's own reader and `rerun rrd verify`."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+from collections import defaultdict
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from rerun.chunk import RrdReader
+
+from converters.convert import convert_log
+from converters.mcap_reader import read_mcap
+from mcl.filter import AgreementMap, FilterConfig
+from mcl.localize import PreparedMap, RunResult, prepare_map, run_filter
+from mcl.types import OccupancyGrid, ScanSequence
+from recordings import rerun_recording as rrec
+from recordings.beams import HIT, MAX, SHORT, UNEXPLAINED, classify_beams
+from recordings.particles import ParticleHistory, particle_mass, thinning_indices
+from tests.recordings._data import fast_config, small_course_log
+
+N_SCANS = 60
+K = 500
+
+
+@dataclass(frozen=True)
+class Run:
+    scans: ScanSequence
+    grid: OccupancyGrid
+    pm: PreparedMap
+    cfg: FilterConfig
+    result: RunResult
+    history: ParticleHistory
+    path: Path
+    stats: rrec.RecordingStats
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory: pytest.TempPathFactory) -> Run:
+    tmp = tmp_path_factory.mktemp("rec")
+    mcap = tmp / "small.mcap"
+    from converters.bundled import bundled_map_path
+
+    convert_log(small_course_log(tmp / "small.log"), bundled_map_path(), mcap)
+    log = read_mcap(mcap, require_map=True)
+    assert log.grid is not None
+    scans = log.scans.slice(0, N_SCANS)
+    cfg = fast_config(2000, kld=(K // 2, 3000))  # a varying particle count
+    pm = prepare_map(log.grid, cfg)
+    history = ParticleHistory(K)
+    result = run_filter(scans, pm, cfg, 7, on_step=lambda i, pf, est: history.add(i, pf))
+    beams = classify_beams(
+        scans, result.pose, log.grid, pm.agreement, cfg.agreement_tolerance_m,
+        cfg.occupied_threshold,
+    )  # fmt: skip
+    info = rrec.RecordingInfo("small", str(mcap), 7, "[filter]\n", {"mean agreement": 0.5})
+    path = tmp / "out" / "small.rrd"
+    stats = rrec.write_recording(
+        path, scans=scans, result=result, grid=log.grid, beams=beams, info=info,
+        particles=history, expected_ranges=True,
+    )  # fmt: skip
+    return Run(scans, log.grid, pm, cfg, result, history, path, stats)
+
+
+def chunks_by_entity(path: Path) -> dict[str, list[Any]]:
+    out: dict[str, list[Any]] = defaultdict(list)
+    for chunk in RrdReader(path).store().stream():
+        out[chunk.entity_path].append(chunk)
+    return out
+
+
+def temporal_column(chunks: list[Any], name: str) -> list[Any]:
+    values: list[Any] = []
+    for c in chunks:
+        if c.is_static:
+            continue
+        batch = c.to_record_batch()
+        if name in batch.schema.names:
+            values += batch.column(name).to_pylist()
+    return values
+
+
+def test_file_verifies_and_has_no_temp_left(run: Run) -> None:
+    assert run.path.is_file() and run.stats.size_bytes == run.path.stat().st_size
+    assert [p.name for p in run.path.parent.iterdir()] == ["small.rrd"]
+    rerun = Path(sys.executable).parent / "rerun"
+    done = subprocess.run(
+        [str(rerun), "rrd", "verify", str(run.path)], capture_output=True, text=True, timeout=120
+    )
+    assert done.returncode == 0, done.stderr
+
+
+def test_entities_exist_with_one_row_per_scan(run: Run) -> None:
+    chunks = chunks_by_entity(run.path)
+    for entity in rrec.entity_paths(expected_ranges=True):
+        assert "/" + entity in chunks, entity
+    s = len(run.scans)
+    per_step = [
+        "world/particles", "world/estimate", "world/estimate/heading",
+        "world/estimate/covariance", "world/estimate/trajectory", "world/scan/end_points",
+        "world/scan/expected", "metrics/n_particles", "metrics/spread_m", "metrics/compute_ms",
+    ]  # fmt: skip
+    for entity in per_step:
+        steps = temporal_column(chunks["/" + entity], "step")
+        assert sorted(steps) == list(range(s)), entity
+    ess_steps = temporal_column(chunks["/metrics/ess"], "step")
+    assert sorted(ess_steps) == np.flatnonzero(np.isfinite(run.result.ess)).tolist()
+
+
+def test_timelines_are_step_and_scan_time(run: Run) -> None:
+    chunks = chunks_by_entity(run.path)["/world/estimate"]
+    rows = sorted(
+        zip(temporal_column(chunks, "step"), temporal_column(chunks, "scan_time"), strict=True)
+    )
+    got_us = [t // np.timedelta64(1, "us") for _, t in rows]  # pyarrow gives timedelta (us)
+    assert got_us == (run.scans.t_ns // 1000).tolist()
+
+
+def test_particle_counts_and_beams_per_step(run: Run) -> None:
+    chunks = chunks_by_entity(run.path)
+    positions = temporal_column(chunks["/world/particles"], "Points2D:positions")
+    assert len(positions) == len(run.scans)
+    steps = temporal_column(chunks["/world/particles"], "step")
+    kept = dict(zip(steps, [len(p) for p in positions], strict=True))
+    expected = np.minimum(K, run.result.n_particles)
+    assert [kept[i] for i in range(len(run.scans))] == expected.tolist()
+    assert run.stats.n_particle_points == expected.sum()
+    ends = temporal_column(chunks["/world/scan/end_points"], "Points2D:positions")
+    ids = temporal_column(chunks["/world/scan/end_points"], "Points2D:class_ids")
+    assert all(len(e) == run.scans.n_beams for e in ends)
+    assert all(len(c) == run.scans.n_beams for c in ids)
+    assert {v for row in ids for v in row} <= {HIT, SHORT, MAX, UNEXPLAINED}
+
+
+def test_estimate_positions_match_the_run(run: Run) -> None:
+    chunks = chunks_by_entity(run.path)["/world/estimate"]
+    rows = dict(
+        zip(
+            temporal_column(chunks, "step"),
+            temporal_column(chunks, "Points2D:positions"),
+            strict=True,
+        )
+    )
+    got = np.array([rows[i][0] for i in range(len(run.scans))])
+    np.testing.assert_allclose(got, run.result.pose[:, :2], atol=1e-4)
+
+
+def test_static_map_blueprint_and_text(run: Run) -> None:
+    chunks = chunks_by_entity(run.path)
+    (map_chunk,) = chunks["/world/map"]
+    assert map_chunk.is_static
+    batch = map_chunk.to_record_batch()
+    assert {"Image:buffer", "Image:format", "Transform3D:scale"} <= set(batch.schema.names)
+    scale = batch.column("Transform3D:scale").to_pylist()[0][0]
+    assert scale[:2] == pytest.approx([run.grid.resolution_m] * 2)
+    reader = RrdReader(run.path)
+    assert len(reader.recordings()) == 1 and len(reader.blueprints()) == 1
+    (info,) = chunks["/info"]
+    text = info.to_record_batch().column("TextDocument:text").to_pylist()[0][0]
+    assert "# small" in text and "seed: 7" in text and "```toml" in text
+
+
+def test_hit_share_is_the_filters_scan_agreement(run: Run) -> None:
+    beams = classify_beams(
+        run.scans, run.result.pose, run.grid, run.pm.agreement, run.cfg.agreement_tolerance_m,
+        run.cfg.occupied_threshold,
+    )  # fmt: skip
+    np.testing.assert_allclose(beams.hit_share(), run.result.scan_agreement, equal_nan=True)
+
+
+def test_classes_on_a_wall() -> None:
+    # 6 m x 1 m at 0.1 m; a wall column at x = 3.0 .. 3.1 m (distances from cell centres).
+    occ = np.zeros((60, 10))
+    occ[30, :] = 1.0
+    grid = OccupancyGrid(occ, np.zeros_like(occ, dtype=bool), 0.1)
+    dist = np.abs(np.arange(60)[:, None] - 30.0).repeat(10, axis=1) * 0.1
+    agreement = AgreementMap(dist, 0.1, 0.0, 0.0)
+    # robot at x = 0.55 facing +x; wall face at 3.0 m: expected range 2.45 m. Beams: on the
+    # wall, far short of it, max range, and 4 m (through the wall: longer than expected).
+    ranges = np.array([[2.45, 1.0, 8.0, 4.0]], dtype=np.float32)
+    scans = ScanSequence(
+        t_ns=np.array([0]), odom=np.zeros((1, 3)), laser_offset=np.zeros((1, 3)),
+        ranges_m=ranges, angle_min_rad=0.0, angle_increment_rad=0.0, range_max_m=8.0,
+    )  # fmt: skip
+    pose = np.array([[0.55, 0.55, 0.0]])
+    beams = classify_beams(scans, pose, grid, agreement, 0.2, 0.35)
+    assert beams.classes[0].tolist() == [HIT, SHORT, MAX, UNEXPLAINED]
+    # with a 1 m tolerance the 1 m reading (ending 1.45 m before the wall) is still short
+    beams = classify_beams(scans, pose, grid, agreement, 1.0, 0.35)
+    assert beams.classes[0].tolist() == [HIT, SHORT, MAX, UNEXPLAINED]
+    assert beams.expected_m[0, 0] == pytest.approx(2.45, abs=1e-5)
+    assert beams.counts() == {"hit": 1, "short": 1, "max": 1, "unexplained": 1}
+
+
+def test_thinning_is_deterministic_and_spread() -> None:
+    a = thinning_indices(10_000, 500, 3)
+    assert np.array_equal(a, thinning_indices(10_000, 500, 3))
+    assert a.shape == (500,) and np.all(np.diff(a) > 0) and a[0] >= 0 and a[-1] < 10_000
+    assert not np.array_equal(a, thinning_indices(10_000, 500, 4))
+    assert np.array_equal(thinning_indices(300, 500, 0), np.arange(300))
+
+
+def test_particle_mass_counts_adjacent_copies() -> None:
+    x = np.array([1.0, 1.0, 1.0, 2.0, 3.0, 3.0])
+    w = np.full(6, 1 / 6)
+    np.testing.assert_allclose(particle_mass(x, w), [3, 3, 3, 1, 2, 2])
+    np.testing.assert_allclose(particle_mass(x, w, copies=False), np.ones(6))
+
+
+def test_dead_reckoning_is_aligned_at_the_first_converged_pose() -> None:
+    rng = np.random.default_rng(0)
+    odom = np.cumsum(rng.normal(size=(20, 3)) * 0.1, axis=0)
+    pose = rrec.compose(np.tile([[5.0, -2.0, 1.0]], (20, 1)), odom)
+    converged = np.arange(20) >= 4
+    first, dr = rrec.dead_reckoning(odom, pose, converged)
+    assert first == 4
+    np.testing.assert_allclose(dr, pose, atol=1e-12)  # the same rigid offset throughout
+    assert rrec.dead_reckoning(odom, pose, np.zeros(20, dtype=bool))[0] == -1
+
+
+def test_covariance_ellipse_is_two_sigma() -> None:
+    pose = np.array([[1.0, 2.0, 0.0]])
+    cov = np.diag([0.25, 0.04, 0.1])[None]
+    pts = rrec.covariance_ellipses(pose, cov)[0]
+    assert pts[:, 0].max() - 1.0 == pytest.approx(1.0, abs=1e-3)
+    assert pts[:, 1].max() - 2.0 == pytest.approx(0.4, abs=1e-3)
+    assert np.allclose(pts[0], pts[-1], atol=1e-6)
+
+
+def test_mass_colors_span_the_map() -> None:
+    c = rrec.mass_colors(np.array([0.0, 1e-3, 1.0, 10.0, 1e6, math.nan]))
+    assert c.dtype == np.uint8 and c.shape == (6, 3)
+    assert c[0].tolist() == c[1].tolist() == c[5].tolist()
+    assert c[3].tolist() == c[4].tolist()
+    assert c[0].tolist() != c[2].tolist() != c[3].tolist()
+
+
+def test_failed_write_leaves_nothing(
+    run: Run, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    def boom(*args: object, **kwargs: object) -> int:
+        raise RuntimeError("boom")
+
+    monkeypatch.setattr(rrec, "_log_all", boom)
+    beams = classify_beams(run.scans, run.result.pose, run.grid, run.pm.agreement, 0.2, 0.35)
+    with pytest.raises(RuntimeError, match="boom"):
+        rrec.write_recording(
+            tmp_path / "x.rrd", scans=run.scans, result=run.result, grid=run.grid, beams=beams,
+            info=rrec.RecordingInfo("x", "x", 0, "", {}),
+        )  # fmt: skip
+    assert list(tmp_path.iterdir()) == []
