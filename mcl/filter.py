@@ -17,7 +17,12 @@ from mcl.estimate import Estimate, EstimatorParams, estimate_pose
 from mcl.kld import KldParams, kld_count
 from mcl.motion import OdometryMotionParams, compose_delta, odometry_delta, sample_odometry_motion
 from mcl.policy import PolicyState, ResamplePolicy, make_policy
-from mcl.resample import RESAMPLERS, effective_sample_size, normalized_weights
+from mcl.resample import (
+    RESAMPLERS,
+    adaptive_tempering,
+    effective_sample_size,
+    normalized_weights,
+)
 from mcl.sensor import BeamModelParams, LikelihoodFieldParams, end_point_distances
 from mcl.types import B1, F64, OccupancyGrid
 
@@ -75,6 +80,8 @@ class StepHealth:
     - ``spread_m``: position spread of the whole cloud (sqrt of the trace of its xy covariance).
     - ``scan_agreement``: share of the estimate's beam end points within tolerance of an obstacle.
     - ``odometry_jump_m``: distance between this estimate and the previous one moved by odometry.
+    - ``tempering_scale``: factor in (0, 1] the adaptive tempering applied to the sensor
+      model's tempered log-likelihood on this step (1 when it did not bind).
     """
 
     updated: bool
@@ -85,6 +92,7 @@ class StepHealth:
     spread_m: float
     scan_agreement: float
     odometry_jump_m: float
+    tempering_scale: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -99,10 +107,13 @@ class FilterConfig:
       and a particle whose centre is in any other cell scores the sensor model's floor.
     - ``resampler``: a name in mcl.resample.RESAMPLERS.
     - ``resample_on_motion``, ``resample_ess_fraction`` (None: off), ``resample_every_n``: policy.
+    - ``adaptive_tempering_ess_ratio``: one scan may shrink the ESS by at most this factor;
+      the sensor model's tempering is scaled down on steps where it would shrink it more
+      (adaptive tempering, Jasra et al. 2011). None: off.
     - ``agreement_tolerance_m``: scan agreement counts end points within this of an obstacle.
     """
 
-    n_particles: int = 10_000
+    n_particles: int = 30_000
     sensor_model: str = "beam"
     ray_caster: str = "table"
     occupied_threshold: float = 0.35
@@ -111,6 +122,7 @@ class FilterConfig:
     resample_on_motion: bool = True
     resample_ess_fraction: float | None = 0.5
     resample_every_n: int = 1
+    adaptive_tempering_ess_ratio: float | None = None
     agreement_tolerance_m: float = 0.2
     motion: OdometryMotionParams = field(default_factory=OdometryMotionParams)
     beam: BeamModelParams = field(default_factory=BeamModelParams)
@@ -134,8 +146,8 @@ class FilterConfig:
 class SensorLike(Protocol):
     """Structural type of a sensor model (see mcl.models): ``log_likelihood(p, scan) -> (N,)``."""
 
-    def log_likelihood(self, particles: Particles, scan: Scan) -> F64:
-        """Return tempered log p(scan | particle) for each particle, float64 (N,)."""
+    def log_likelihood(self, particles: Particles, scan: Scan, converged: bool = True) -> F64:
+        """Return tempered log p(scan | particle) per particle (N,); ``converged``: tracking."""
         ...
 
 
@@ -255,6 +267,7 @@ class ParticleFilter:
         zero = False
         resampled = False
         ess = float("nan")
+        tempering = 1.0
         if do_update:
             if moved:
                 assert self.odom_ref is not None
@@ -264,15 +277,25 @@ class ParticleFilter:
                 )
                 p = Particles(nx, ny, nt, p.log_w)
                 self.odom_ref = odom.copy()
-            ll = self.sensor.log_likelihood(p, scan)
+            converged = self.last_estimate is not None and self.last_estimate.converged
+            ll = self.sensor.log_likelihood(p, scan, converged)
             ll = np.where(np.isnan(ll), -np.inf, ll)
-            if not np.isfinite(ll).any():
+            # Judge on prior x likelihood: weight-0 particles (log_w = -1e300) do not count.
+            post = p.log_w + ll
+            alive = np.isfinite(post) & (post > -1e299)
+            if not alive.any():
                 zero = True
                 self.zero_likelihood_events += 1
                 log_w = p.log_w
             else:
-                log_w = p.log_w + ll
-                log_w = log_w - normalized_weights(np.where(np.isfinite(log_w), log_w, -1e300))[1]
+                ratio = self.config.adaptive_tempering_ess_ratio
+                if ratio is not None:
+                    finite_ll = np.where(alive, ll, -1e300)
+                    tempering = adaptive_tempering(p.log_w, finite_ll, ratio)
+                    post = np.where(alive, p.log_w + tempering * ll, -np.inf)
+                else:
+                    post = np.where(alive, post, -np.inf)
+                log_w = post - normalized_weights(post)[1]
                 log_w = np.where(np.isfinite(log_w), log_w, -1e300)
             p = Particles(p.x, p.y, p.theta, log_w)
             w = p.weights()
@@ -300,8 +323,9 @@ class ParticleFilter:
         agreement = self.scan_agreement(est.pose, scan)
         spread = float(math.sqrt(max(est.mean_cov[0, 0] + est.mean_cov[1, 1], 0.0)))
         self.last_health = StepHealth(
-            do_update, resampled, zero, ess, len(self.particles), spread, agreement, jump
-        )
+            do_update, resampled, zero, ess, len(self.particles), spread, agreement, jump,
+            tempering,
+        )  # fmt: skip
         self.last_estimate = est
         self.last_odom = odom.copy()
         return est

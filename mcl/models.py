@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -64,16 +64,24 @@ class BeamModel:
         if self.caster is None and self.range_table is None:
             raise ValueError("BeamModel needs a caster or a range table")
         self.table: BeamTable = build_beam_table(self.params, self.geometry.range_max_m)
+        self.global_table: BeamTable = self.table
+        if self.params.sigma_hit_global_m != self.params.sigma_hit_m:
+            broad = replace(self.params, sigma_hit_m=self.params.sigma_hit_global_m)
+            self.global_table = build_beam_table(broad, self.geometry.range_max_m)
         k = np.arange(0, self.geometry.n_beams, self.params.beam_step, dtype=np.int64)
         self.beam_idx = k
         self.beam_angles = self.geometry.beam_angles_rad()[k]
         zr = self.params.weights()[3]
         self.off_map_log_p = float(np.log(zr / self.geometry.range_max_m)) - 1.0
 
-    def log_likelihood(self, particles: Particles, scan: Scan) -> F64:
-        """Return tempering x sum_k log p(z_k | z*_k) for N particles, float64 (N,)."""
+    def log_likelihood(self, particles: Particles, scan: Scan, converged: bool = True) -> F64:
+        """Return tempering x sum_k log p(z_k | z*_k) for N particles, float64 (N,).
+
+        Uses the broad (sigma_hit_global_m) table until the filter has ``converged``.
+        """
         p = particles
-        z_bins = self.table.z_bins(scan.ranges_m[self.beam_idx])
+        table = self.table if converged else self.global_table
+        z_bins = table.z_bins(scan.ranges_m[self.beam_idx])
         offset = np.ascontiguousarray(scan.offset, dtype=np.float64)
         t = self.range_table
         if t is not None:
@@ -82,8 +90,7 @@ class BeamModel:
                 self.geometry.angle_min_rad, self.geometry.angle_increment_rad,
                 self.beam_idx, z_bins, t.cell_index, t.ranges_cm, t.n_angles,
                 t.resolution_m, t.origin_x_m, t.origin_y_m,
-                self.table.log_p, self.table.resolution_m, self.off_map_log_p,
-                self.admissible.mask,
+                table.log_p, table.resolution_m, self.off_map_log_p, self.admissible.mask,
             )  # fmt: skip
         else:
             assert self.caster is not None
@@ -92,8 +99,7 @@ class BeamModel:
                 e = min(s + _CHUNK, len(p))
                 poses = laser_poses(p.x[s:e], p.y[s:e], p.theta[s:e], offset)
                 exp = self.caster.cast_many(poses, self.beam_angles, self.geometry.range_max_m)
-                q = self.table.resolution_m
-                ll[s:e] = beam_loglik_expected(exp, z_bins, self.table.log_p, q)
+                ll[s:e] = beam_loglik_expected(exp, z_bins, table.log_p, table.resolution_m)
             ll[~self.admissible.contains(p.x, p.y)] = self.off_map_log_p * self.beam_idx.shape[0]
         out: F64 = self.params.tempering * ll
         return out
@@ -132,7 +138,7 @@ class LikelihoodFieldModel:
         self.z_rand = self.params.z_rand / s
         self.dist = np.ascontiguousarray(self.dist_m, dtype=np.float64)
 
-    def log_likelihood(self, particles: Particles, scan: Scan) -> F64:
+    def log_likelihood(self, particles: Particles, scan: Scan, converged: bool = True) -> F64:
         """Return tempering x sum_k log p(z_k | x) for N particles, float64 (N,)."""
         p = particles
         ll = likelihood_field_loglik(

@@ -7,6 +7,7 @@ ancestor indices in non-decreasing order. Douc, Cappe and Moulines (2005) compar
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -89,11 +90,16 @@ def residual(weights: F64, m: int, rng: np.random.Generator) -> I64:
     """Keep floor(m w) copies, draw the rest multinomially from the residuals (Liu & Chen 1998)."""
     _check(weights, m)
     w = weights / weights.sum()
-    counts = np.floor(m * w).astype(np.int64)
+    mw = m * w
+    # m * (1/N) can round to just below an integer: floor with a tolerance, unless that
+    # would keep more than m copies.
+    counts = np.floor(mw + 1e-9).astype(np.int64)
+    if counts.sum() > m:
+        counts = np.floor(mw).astype(np.int64)
     rest = m - int(counts.sum())
     idx = np.repeat(np.arange(w.shape[0], dtype=np.int64), counts)
     if rest > 0:
-        r = m * w - counts
+        r = np.maximum(mw - counts, 0.0)
         extra = multinomial(r / r.sum(), rest, rng)
         idx = np.sort(np.concatenate([idx, extra]))
     return idx
@@ -105,6 +111,51 @@ def normalized_weights(log_w: F64) -> tuple[F64, float]:
     w = np.exp(log_w - mx)
     s = float(w.sum())
     return w / s, mx + float(np.log(s))
+
+
+@njit(cache=True)
+def tempered_ess(log_w: F64, ll: F64, scale: float) -> float:
+    """Return the ESS of weights proportional to exp(log_w + scale * ll), log_w and ll (N,)."""
+    n = log_w.shape[0]
+    mx = -np.inf
+    for i in range(n):
+        v = log_w[i] + scale * ll[i]
+        if v > mx:
+            mx = v
+    if not np.isfinite(mx):
+        return 0.0
+    s1 = 0.0
+    s2 = 0.0
+    for i in range(n):
+        e = math.exp(log_w[i] + scale * ll[i] - mx)
+        s1 += e
+        s2 += e * e
+    return s1 * s1 / s2
+
+
+def adaptive_tempering(
+    log_w: F64, ll: F64, min_ess_ratio: float, min_scale: float = 1e-3, iters: int = 30
+) -> float:
+    """Return the largest scale in [min_scale, 1] with ESS(log_w + scale ll) >= ratio ESS(log_w).
+
+    Adaptive tempering of SMC samplers (Jasra et al. 2011; Del Moral, Doucet, Jasra 2012):
+    one scan can shrink the effective sample size at most by ``min_ess_ratio``, so a peaked
+    likelihood cannot collapse the cloud on its first ambiguous scan. Bisection; ll finite.
+    """
+    base = tempered_ess(log_w, ll, 0.0)
+    target = min_ess_ratio * base
+    if tempered_ess(log_w, ll, 1.0) >= target:
+        return 1.0
+    if tempered_ess(log_w, ll, min_scale) < target:
+        return min_scale
+    lo, hi = min_scale, 1.0
+    for _ in range(iters):
+        mid = math.sqrt(lo * hi)
+        if tempered_ess(log_w, ll, mid) >= target:
+            lo = mid
+        else:
+            hi = mid
+    return lo
 
 
 def effective_sample_size(weights: F64) -> float:

@@ -23,7 +23,11 @@ class BeamModelParams:
     """Four-part beam model (Thrun Table 6.1) and how beams are combined.
 
     - ``z_hit``, ``z_short``, ``z_max``, ``z_rand``: mixture weights (normalized on use).
-    - ``sigma_hit_m``: standard deviation of the hit Gaussian, metres ("sigma_hit").
+    - ``sigma_hit_m``: standard deviation of the hit Gaussian, metres ("sigma_hit"), used once
+      the filter has converged (tracking).
+    - ``sigma_hit_global_m``: the hit Gaussian's std while the filter has not converged: a
+      broad model during global localization, a sharp one for tracking (coarse-to-fine
+      annealing, as in Gall et al. 2007's annealed particle filter). Equal to sigma_hit_m: off.
     - ``lambda_short_per_m``: rate of the short-reading exponential, 1/m ("lambda_short").
     - ``beam_step``: use every ``beam_step``-th beam (1 = all).
     - ``tempering``: exponent applied to the product of beam likelihoods (1 = plain Bayes;
@@ -36,6 +40,7 @@ class BeamModelParams:
     z_max: float = 0.05
     z_rand: float = 0.15
     sigma_hit_m: float = 0.2
+    sigma_hit_global_m: float = 0.2
     lambda_short_per_m: float = 0.1
     beam_step: int = 2
     tempering: float = 0.1
@@ -47,8 +52,8 @@ class BeamModelParams:
             raise ValueError(f"mixture weights must be >= 0 with a positive sum, got {w}")
         if self.z_rand <= 0:
             raise ValueError("z_rand must be > 0 so that no reading has zero likelihood")
-        if not self.sigma_hit_m > 0 or not self.lambda_short_per_m > 0:
-            raise ValueError("sigma_hit_m and lambda_short_per_m must be > 0")
+        if min(self.sigma_hit_m, self.sigma_hit_global_m, self.lambda_short_per_m) <= 0:
+            raise ValueError("sigma_hit_m, sigma_hit_global_m and lambda_short_per_m must be > 0")
         if self.beam_step < 1 or not self.tempering > 0 or not self.table_resolution_m > 0:
             raise ValueError("beam_step >= 1, tempering > 0, table_resolution_m > 0 required")
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, TypeVar
@@ -244,7 +245,17 @@ def config_write_defaults(
 
 def main() -> None:
     """Entry point of the console script."""
+    use_fast_threading_layer()
     app(prog_name="mcl")
+
+
+def use_fast_threading_layer() -> None:
+    """Prefer Numba's workqueue threading layer unless the user chose one.
+
+    On 2 shared cores the OpenMP layer's spinning threads made whole runs 1.8x slower (see
+    benchmarks/bench_filter.py --layer); results are bit-identical across layers.
+    """
+    os.environ.setdefault("NUMBA_THREADING_LAYER", "workqueue")
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -58,7 +58,9 @@ class ConstSensor:
         self.value = value
         self.calls = 0
 
-    def log_likelihood(self, particles: Particles, scan: Scan) -> np.ndarray:
+    def log_likelihood(
+        self, particles: Particles, scan: Scan, converged: bool = True
+    ) -> np.ndarray:
         self.calls += 1
         return np.full(len(particles), self.value)
 
@@ -66,7 +68,9 @@ class ConstSensor:
 class XSensor(ConstSensor):
     """Sensor stub: log-likelihood -value (x - 3)^2, so that an update changes the weights."""
 
-    def log_likelihood(self, particles: Particles, scan: Scan) -> np.ndarray:
+    def log_likelihood(
+        self, particles: Particles, scan: Scan, converged: bool = True
+    ) -> np.ndarray:
         self.calls += 1
         return -self.value * (particles.x - 3.0) ** 2
 
@@ -143,7 +147,9 @@ def test_some_particles_impossible(room_pm: PreparedMap) -> None:
     """-inf for half the particles: they get weight 0, the rest share it; no NaN, no event."""
 
     class Half(ConstSensor):
-        def log_likelihood(self, particles: Particles, scan: Scan) -> np.ndarray:
+        def log_likelihood(
+        self, particles: Particles, scan: Scan, converged: bool = True
+    ) -> np.ndarray:
             out = np.zeros(len(particles))
             out[::2] = -np.inf
             return out
@@ -169,7 +175,9 @@ def test_zero_likelihood_where_the_weight_is(room_pm: PreparedMap) -> None:
     """
 
     class KillTheLiving(ConstSensor):
-        def log_likelihood(self, particles: Particles, scan: Scan) -> np.ndarray:
+        def log_likelihood(
+        self, particles: Particles, scan: Scan, converged: bool = True
+    ) -> np.ndarray:
             self.calls += 1
             return np.where(particles.log_w > -1e299, -np.inf, 0.0)
 
