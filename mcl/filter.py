@@ -23,7 +23,7 @@ from mcl.resample import (
     effective_sample_size,
     normalized_weights,
 )
-from mcl.sensor import BeamModelParams, LikelihoodFieldParams, end_point_distances
+from mcl.sensor import BeamModelParams, LikelihoodFieldParams, end_point_near_mask
 from mcl.types import B1, F64, OccupancyGrid
 
 
@@ -122,7 +122,7 @@ class FilterConfig:
     resample_on_motion: bool = True
     resample_ess_fraction: float | None = 0.5
     resample_every_n: int = 1
-    adaptive_tempering_ess_ratio: float | None = None
+    adaptive_tempering_ess_ratio: float | None = 0.8
     agreement_tolerance_m: float = 0.2
     motion: OdometryMotionParams = field(default_factory=OdometryMotionParams)
     beam: BeamModelParams = field(default_factory=BeamModelParams)
@@ -198,9 +198,11 @@ def init_gaussian(pose: F64, cov: F64, n: int, rng: np.random.Generator) -> Part
 
 @dataclass(frozen=True)
 class AgreementMap:
-    """Distance (m) from each cell to the nearest obstacle, float64 (nx, ny), and the geometry."""
+    """Obstacles for the scan agreement: distance (m) from each cell to the nearest obstacle,
+    float64 (nx, ny), the uint8 (nx, ny) obstacle grid itself, and the geometry."""
 
     dist_m: F64
+    occupied: np.ndarray
     resolution_m: float
     origin_x_m: float
     origin_y_m: float
@@ -350,12 +352,12 @@ class ParticleFilter:
     def scan_agreement(self, pose: F64, scan: Scan) -> float:
         """Return the share of non-max beams whose end point is within tolerance of an obstacle."""
         a = self.agreement
-        d = end_point_distances(
+        near = end_point_near_mask(
             np.asarray(pose, dtype=np.float64), scan.offset, self.beam_angles_rad,
-            scan.ranges_m, self.range_max_m, a.dist_m, a.resolution_m, a.origin_x_m, a.origin_y_m,
-        )
-        valid = ~np.isnan(d)
-        n = int(valid.sum())
-        if n == 0:
+            scan.ranges_m, self.range_max_m, a.occupied, a.resolution_m, a.origin_x_m,
+            a.origin_y_m, self.config.agreement_tolerance_m,
+        )  # fmt: skip
+        valid = int((near >= 0).sum())
+        if valid == 0:
             return float("nan")
-        return float((d[valid] <= self.config.agreement_tolerance_m).sum() / n)
+        return float((near == 1).sum() / valid)

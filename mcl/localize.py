@@ -45,8 +45,8 @@ def prepare_map(
     ray_map = prepare_ray_map(grid, config.occupied_threshold)
     dist = distance_transform_m(ray_map.occupied, grid.resolution_m)
     agreement = AgreementMap(
-        np.ascontiguousarray(dist, dtype=np.float64), grid.resolution_m, grid.origin_x_m,
-        grid.origin_y_m,
+        np.ascontiguousarray(dist, dtype=np.float64), ray_map.occupied, grid.resolution_m,
+        grid.origin_x_m, grid.origin_y_m,
     )  # fmt: skip
     max_occ = min(config.init_max_occupancy, config.occupied_threshold)
     free = FreeSpace.from_grid(grid, max_occ)

@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from mcl.filter import AgreementMap
 from mcl.raycast import make_caster
-from mcl.sensor import end_point_distances
+from mcl.sensor import end_point_distances, end_point_near_mask
 from mcl.types import F32, F64, OccupancyGrid, ScanSequence
 
 HIT, SHORT, MAX, UNEXPLAINED = 0, 1, 2, 3
@@ -96,17 +96,23 @@ def classify_beams(
     exp_pts[..., 0] = lp[:, 0:1] + expected * cos_a
     exp_pts[..., 1] = lp[:, 1:2] + expected * sin_a
     dist = np.empty((s, b))
+    near = np.empty((s, b), dtype=np.int8)
     for i in range(s):
+        offset = np.ascontiguousarray(scans.laser_offset[i])
+        geo = (agreement.resolution_m, agreement.origin_x_m, agreement.origin_y_m)
         dist[i] = end_point_distances(
-            pose[i], np.ascontiguousarray(scans.laser_offset[i]), angles, ranges[i],
-            scans.range_max_m, agreement.dist_m, agreement.resolution_m, agreement.origin_x_m,
-            agreement.origin_y_m,
+            pose[i], offset, angles, ranges[i], scans.range_max_m, agreement.dist_m, *geo
+        )
+        # The filter's scan agreement: exact distance from the end point to an obstacle cell.
+        near[i] = end_point_near_mask(
+            pose[i], offset, angles, ranges[i], scans.range_max_m, agreement.occupied, *geo,
+            tolerance_m,
         )  # fmt: skip
     classes = np.full((s, b), UNEXPLAINED, dtype=np.uint8)
     is_max = np.isnan(dist)
     with np.errstate(invalid="ignore"):
         short = ranges < expected.astype(np.float64) - tolerance_m
-        hit = dist <= tolerance_m
+        hit = near == 1
     classes[short] = SHORT
     classes[hit] = HIT
     classes[is_max] = MAX

@@ -179,7 +179,7 @@ def test_classes_on_a_wall() -> None:
     occ[30, :] = 1.0
     grid = OccupancyGrid(occ, np.zeros_like(occ, dtype=bool), 0.1)
     dist = np.abs(np.arange(60)[:, None] - 30.0).repeat(10, axis=1) * 0.1
-    agreement = AgreementMap(dist, 0.1, 0.0, 0.0)
+    agreement = AgreementMap(dist, (occ >= 0.35).astype(np.uint8), 0.1, 0.0, 0.0)
     # robot at x = 0.55 facing +x; wall face at 3.0 m: expected range 2.45 m. Beams: on the
     # wall, far short of it, max range, and 4 m (through the wall: longer than expected).
     ranges = np.array([[2.45, 1.0, 8.0, 4.0]], dtype=np.float32)
