@@ -151,6 +151,12 @@ def run(
         str | None,
         typer.Option("--scans", metavar="START:STOP", help="Run on a slice of the scans only."),
     ] = None,
+    scan_topic: Annotated[
+        str, typer.Option("--scan-topic", help="LaserScan topic of an input MCAP.")
+    ] = "/scan",
+    odom_topic: Annotated[
+        str, typer.Option("--odom-topic", help="Odometry topic of an input MCAP.")
+    ] = "/odom",
     require_localized: Annotated[
         bool,
         typer.Option(
@@ -174,6 +180,8 @@ def run(
         options = RunOptions(
             input=log,
             map_path=map_path,
+            scan_topic=scan_topic,
+            odom_topic=odom_topic,
             output=output,
             record=not no_recording,
             config_path=config,

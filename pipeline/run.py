@@ -50,6 +50,8 @@ class RunOptions:
 
     input: str = DEFAULT_LOG
     map_path: Path | None = None
+    scan_topic: str = "/scan"
+    odom_topic: str = "/odom"
     output: Path | None = None
     record: bool = True
     config_path: Path | None = None
@@ -165,11 +167,19 @@ def parse_pose(text: str) -> tuple[float, float, float]:
     return (values[0], values[1], values[2])
 
 
-def load_input(spec: str, map_path: Path | None, workdir: Path) -> LoadedInput:
+def load_input(
+    spec: str,
+    map_path: Path | None,
+    workdir: Path,
+    scan_topic: str = "/scan",
+    odom_topic: str = "/odom",
+) -> LoadedInput:
     """Return the input ``spec`` (bundled name, course log or MCAP) read from an MCAP.
 
-    A course log is converted into ``workdir`` with its map (``map_path`` or the bundled Wean
-    map) on ``/map``. An MCAP's own ``/map`` is used unless ``map_path`` is given.
+    ``scan_topic`` / ``odom_topic`` name the LaserScan and Odometry topics of a foreign bag
+    (our own conversions use the defaults). A course log is converted into ``workdir`` with
+    its map (``map_path`` or the bundled Wean map) on ``/map``. An MCAP's own ``/map`` is
+    used unless ``map_path`` is given.
     """
     from converters.bundled import resolve_log
     from converters.convert import convert_log
@@ -182,7 +192,7 @@ def load_input(spec: str, map_path: Path | None, workdir: Path) -> LoadedInput:
     if path.is_file() and is_mcap(path):
         if map_path is not None and not map_path.is_file():
             raise InputError(map_path, "no such map file")
-        log = read_mcap(path)
+        log = read_mcap(path, scan_topic=scan_topic, odom_topic=odom_topic)
         grid = read_map(map_path) if map_path is not None else log.grid
         if grid is None:
             raise InputError(path, "the MCAP has no /map; give one with --map")
@@ -373,7 +383,9 @@ def run(options: RunOptions, progress: Progress | None = None) -> RunOutcome:
     initial = np.asarray(options.initial_pose, dtype=np.float64) if options.initial_pose else None
     with _workdir() as workdir:
         report("load", 0, 1)
-        loaded = load_input(options.input, options.map_path, workdir)
+        loaded = load_input(
+            options.input, options.map_path, workdir, options.scan_topic, options.odom_topic
+        )
         scans = loaded.scans
         if options.scans is not None:
             start, stop = options.scans

@@ -109,3 +109,50 @@ def test_convert_still_works(small_log: Path, tmp_path: Path) -> None:
     result = runner.invoke(app, ["convert", str(small_log), "-o", str(out)])
     assert result.exit_code == 0, result.output
     assert out.is_file() and "small:" in result.stdout
+
+
+def _rename_topics(src: Path, dst: Path, names: dict[str, str]) -> None:
+    """Copy an MCAP, renaming channels' topics (a bag recorded with other topic names)."""
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+
+    with src.open("rb") as f, dst.open("wb") as g:
+        reader = make_reader(f)
+        writer = Writer(g)
+        writer.start(profile="ros2", library="test")
+        schemas: dict[int, int] = {}
+        channels: dict[int, int] = {}
+        for schema, channel, message in reader.iter_messages():
+            if schema is not None and schema.id not in schemas:
+                schemas[schema.id] = writer.register_schema(
+                    schema.name, schema.encoding, schema.data
+                )
+            if channel.id not in channels:
+                channels[channel.id] = writer.register_channel(
+                    names.get(channel.topic, channel.topic), channel.message_encoding,
+                    schemas[schema.id] if schema is not None else 0, channel.metadata,
+                )  # fmt: skip
+            writer.add_message(
+                channels[channel.id], message.log_time, message.data, message.publish_time
+            )
+        writer.finish()
+
+
+def test_run_reads_a_bag_with_other_topic_names(
+    small_log: Path, fast_toml: Path, tmp_path: Path
+) -> None:
+    ours = tmp_path / "ours.mcap"
+    assert runner.invoke(app, ["convert", str(small_log), "-o", str(ours)]).exit_code == 0
+    bag = tmp_path / "robot.mcap"
+    _rename_topics(ours, bag, {"/scan": "/base_scan", "/odom": "/wheel_odom"})
+    base = [
+        "run", str(bag), "--config", str(fast_toml), "--particles", "100", "--scans", "5",
+        "--no-recording", "--no-progress",
+    ]  # fmt: skip
+    missing = runner.invoke(app, base)
+    assert missing.exit_code == 1 and "/scan" in missing.stderr, missing.output
+    result = runner.invoke(
+        app, [*base, "--scan-topic", "/base_scan", "--odom-topic", "/wheel_odom"]
+    )
+    assert result.exit_code == 0, result.output
+    assert "5 scans" in result.output
