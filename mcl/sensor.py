@@ -203,7 +203,7 @@ def laser_pose(x: float, y: float, theta: float, offset: F64) -> tuple[float, fl
     return (x + c * offset[0] - s * offset[1], y + s * offset[0] + c * offset[1], theta + offset[2])
 
 
-@njit(cache=True, parallel=True, fastmath=True)
+@njit(cache=True, parallel=True)  # no fastmath: reassociated sums differed fresh vs cached
 def beam_loglik_range_table(
     x: F64,
     y: F64,
@@ -295,7 +295,7 @@ def beam_loglik_expected(expected_m: F32, z_bins: np.ndarray, log_p: F32, q_m: f
     return out
 
 
-@njit(cache=True, parallel=True, fastmath=True)
+@njit(cache=True, parallel=True)
 def likelihood_field_loglik(
     x: F64,
     y: F64,

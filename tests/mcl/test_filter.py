@@ -495,3 +495,39 @@ def test_adaptive_tempering_bounds_the_ess_drop(room_pm: PreparedMap) -> None:
     )  # fmt: skip
     plain.update(Control(odom(0.0), odom(0.0)), room_scan())
     assert plain.last_health is not None and plain.last_health.ess < 0.5 * 1000
+
+
+def test_freshly_compiled_and_cached_kernels_give_identical_runs(
+    robotdata1: WeanLog, wean_table: RangeTable, range_cache_dir: Path, tmp_path: Path
+) -> None:
+    """A cold Numba cache (kernels compiled now) and a warm one (loaded) give the same bytes.
+
+    Regression: a fastmath (reassociating) sum in the fused beam kernel compiled differently
+    when loaded from Numba's cache, so the first run on a fresh install differed from later ones.
+    """
+    g, sc = robotdata1.grid, robotdata1.scans.slice(0, DETERMINISM_SCANS)
+    inp = tmp_path / "input.npz"
+    np.savez(
+        inp, occupancy=g.occupancy, unknown=g.unknown, resolution_m=g.resolution_m,
+        t_ns=sc.t_ns, odom=sc.odom, laser_offset=sc.laser_offset, ranges_m=sc.ranges_m,
+        angle_min_rad=sc.angle_min_rad, angle_increment_rad=sc.angle_increment_rad,
+        range_max_m=sc.range_max_m, range_min_m=sc.range_min_m, n_angles=WEAN_N_ANGLES,
+        table_max_m=WEAN_TABLE_MAX_RANGE_M,
+    )  # fmt: skip
+    script = tmp_path / "det.py"
+    script.write_text(DETERMINISM_SCRIPT)
+    env = _env(2)
+    env["NUMBA_CACHE_DIR"] = str(tmp_path / "numba-cache")  # empty: the first run compiles
+    for name in ("cold", "warm"):  # sequential: the warm run loads what the cold one cached
+        proc = subprocess.run(
+            [sys.executable, str(script), "2", str(inp), str(range_cache_dir),
+             str(tmp_path / f"{name}.npz")],
+            cwd=REPO, env=env, capture_output=True, text=True, timeout=600,
+        )  # fmt: skip
+        assert proc.returncode == 0, f"{name}:\n{proc.stdout}{proc.stderr}"
+    assert any((tmp_path / "numba-cache").rglob("*.nbi")), "the cold run cached nothing"
+    a = np.load(tmp_path / "cold.npz")
+    b = np.load(tmp_path / "warm.npz")
+    assert sorted(a.files) == sorted(b.files)
+    for k in a.files:
+        assert a[k].tobytes() == b[k].tobytes(), f"{k} differs between fresh and cached kernels"
