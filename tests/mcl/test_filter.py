@@ -385,11 +385,8 @@ def _env(threads: int) -> dict[str, str]:
     return env
 
 
-def test_same_seed_is_bit_identical_with_1_and_2_threads(
-    robotdata1: WeanLog, wean_table: RangeTable, range_cache_dir: Path, tmp_path: Path
-) -> None:
-    """Run the same seeded filters in two fresh processes (1 and 2 threads), compare bytes."""
-    assert wean_table.n_angles == WEAN_N_ANGLES  # the fixture stored the table in the cache
+def _determinism_inputs(robotdata1: WeanLog, tmp_path: Path) -> tuple[Path, Path]:
+    """Write the determinism script and its input (map + first scans) to ``tmp_path``."""
     g, sc = robotdata1.grid, robotdata1.scans.slice(0, DETERMINISM_SCANS)
     inp = tmp_path / "input.npz"
     np.savez(
@@ -401,6 +398,15 @@ def test_same_seed_is_bit_identical_with_1_and_2_threads(
     )  # fmt: skip
     script = tmp_path / "det.py"
     script.write_text(DETERMINISM_SCRIPT)
+    return inp, script
+
+
+def test_same_seed_is_bit_identical_with_1_and_2_threads(
+    robotdata1: WeanLog, wean_table: RangeTable, range_cache_dir: Path, tmp_path: Path
+) -> None:
+    """Run the same seeded filters in two fresh processes (1 and 2 threads), compare bytes."""
+    assert wean_table.n_angles == WEAN_N_ANGLES  # the fixture stored the table in the cache
+    inp, script = _determinism_inputs(robotdata1, tmp_path)
     procs = {}
     for t in (1, 2):  # both at once: most of each run is single-threaded setup
         procs[t] = subprocess.Popen(
@@ -505,17 +511,7 @@ def test_freshly_compiled_and_cached_kernels_give_identical_runs(
     Regression: a fastmath (reassociating) sum in the fused beam kernel compiled differently
     when loaded from Numba's cache, so the first run on a fresh install differed from later ones.
     """
-    g, sc = robotdata1.grid, robotdata1.scans.slice(0, DETERMINISM_SCANS)
-    inp = tmp_path / "input.npz"
-    np.savez(
-        inp, occupancy=g.occupancy, unknown=g.unknown, resolution_m=g.resolution_m,
-        t_ns=sc.t_ns, odom=sc.odom, laser_offset=sc.laser_offset, ranges_m=sc.ranges_m,
-        angle_min_rad=sc.angle_min_rad, angle_increment_rad=sc.angle_increment_rad,
-        range_max_m=sc.range_max_m, range_min_m=sc.range_min_m, n_angles=WEAN_N_ANGLES,
-        table_max_m=WEAN_TABLE_MAX_RANGE_M,
-    )  # fmt: skip
-    script = tmp_path / "det.py"
-    script.write_text(DETERMINISM_SCRIPT)
+    inp, script = _determinism_inputs(robotdata1, tmp_path)
     env = _env(2)
     env["NUMBA_CACHE_DIR"] = str(tmp_path / "numba-cache")  # empty: the first run compiles
     for name in ("cold", "warm"):  # sequential: the warm run loads what the cold one cached
