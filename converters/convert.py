@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import contextlib
 import os
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from converters.atomic import atomic_path
 from converters.course_log import ReadStats, iter_records, summarize_log
 from converters.maps import read_map
 from converters.mcap_writer import write_mcap
@@ -52,29 +51,20 @@ def convert_log(
     grid = read_map(map_path) if map_path is not None else None
     summary = summarize_log(log_path, skip_bad_lines=skip_bad_lines)
     laser_offset = summary.constant_laser_offset()
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{out_path.name}.", suffix=".tmp", dir=out_path.parent)
     stats = ReadStats()
-    try:
-        os.chmod(tmp_name, 0o644)
-        with os.fdopen(fd, "wb") as out:
-            written = write_mcap(
-                out,
-                iter_records(log_path, skip_bad_lines=skip_bad_lines, stats=stats),
-                grid,
-                range_max_m=summary.range_max_m,
-                laser_offset=laser_offset,
-                metadata={
-                    "source_log": log_path.name,
-                    "source_map": Path(map_path).name if map_path is not None else "",
-                    "skipped_lines": str(summary.n_skipped),
-                },
-            )
-        os.replace(tmp_name, out_path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp_name)
-        raise
+    with atomic_path(out_path) as tmp, tmp.open("wb") as out:
+        written = write_mcap(
+            out,
+            iter_records(log_path, skip_bad_lines=skip_bad_lines, stats=stats),
+            grid,
+            range_max_m=summary.range_max_m,
+            laser_offset=laser_offset,
+            metadata={
+                "source_log": log_path.name,
+                "source_map": Path(map_path).name if map_path is not None else "",
+                "skipped_lines": str(summary.n_skipped),
+            },
+        )
     return ConvertReport(
         log_path=log_path,
         out_path=out_path,

@@ -22,7 +22,6 @@ import contextlib
 import dataclasses
 import math
 import os
-import tempfile
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,6 +34,7 @@ from mcap.well_known import MessageEncoding, Profile, SchemaEncoding
 from mcap.writer import CompressionType, Writer
 
 from converters import cdr
+from converters.atomic import atomic_path
 from mcl.localize import RunResult
 from mcl.types import F32, F64
 from recordings.particles import ParticleHistory
@@ -210,17 +210,8 @@ def write_results_mcap(
     output is written to a temporary file and renamed into place.
     """
     out_path = Path(out_path)
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{out_path.name}.", suffix=".tmp", dir=out_path.parent)
-    try:
-        os.chmod(tmp_name, 0o644)
-        with open(input_mcap, "rb") as src, os.fdopen(fd, "wb") as dst:
-            stats = _copy_and_add(src, dst, result, odom, odom_frame, particles)
-        os.replace(tmp_name, out_path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp_name)
-        raise
+    with atomic_path(out_path) as tmp, open(input_mcap, "rb") as src, tmp.open("wb") as dst:
+        stats = _copy_and_add(src, dst, result, odom, odom_frame, particles)
     return dataclasses.replace(stats, path=out_path, size_bytes=out_path.stat().st_size)
 
 

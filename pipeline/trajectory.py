@@ -8,13 +8,12 @@ counter-clockwise from +x.
 
 from __future__ import annotations
 
-import contextlib
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from converters.atomic import atomic_path
 from mcl.types import F64, I64
 
 
@@ -35,18 +34,9 @@ def tum_lines(t_ns: I64, pose: F64) -> list[str]:
 def write_tum(path: str | os.PathLike[str], t_ns: I64, pose: F64) -> Path:
     """Write poses (S, 3) stamped ``t_ns`` (S,) as a TUM file (temp file + rename)."""
     out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="ascii") as f:
-            lines = tum_lines(t_ns, pose)
-            f.write("\n".join(lines) + ("\n" if lines else ""))
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, out)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
+    lines = tum_lines(t_ns, pose)
+    with atomic_path(out) as tmp:
+        tmp.write_text("\n".join(lines) + ("\n" if lines else ""), encoding="ascii")
     return out
 
 
