@@ -35,6 +35,7 @@ from mcap.writer import CompressionType, Writer
 
 from converters import cdr
 from converters.atomic import atomic_path
+from converters.ros2_msgdefs import msgdef_text
 from mcl.localize import RunResult
 from mcl.types import F32, F64
 from recordings.particles import ParticleHistory
@@ -47,46 +48,6 @@ PARTICLE_CLOUD_TOPIC = "/particle_cloud"
 TF_TOPIC = "/tf"
 MAP_FRAME = "map"
 LIBRARY = "wean-mcl pipeline.results_mcap"
-
-_SEP = "=" * 80
-_DEFS: dict[str, str] = {
-    "builtin_interfaces/Time": "int32 sec\nuint32 nanosec\n",
-    "std_msgs/Header": "builtin_interfaces/Time stamp\nstring frame_id\n",
-    "geometry_msgs/Point": "float64 x\nfloat64 y\nfloat64 z\n",
-    "geometry_msgs/Vector3": "float64 x\nfloat64 y\nfloat64 z\n",
-    "geometry_msgs/Quaternion": "float64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1\n",
-    "geometry_msgs/Pose": "geometry_msgs/Point position\ngeometry_msgs/Quaternion orientation\n",
-    "geometry_msgs/PoseWithCovariance": "geometry_msgs/Pose pose\nfloat64[36] covariance\n",
-    "geometry_msgs/PoseWithCovarianceStamped": (
-        "std_msgs/Header header\ngeometry_msgs/PoseWithCovariance pose\n"
-    ),
-    "geometry_msgs/PoseArray": "std_msgs/Header header\ngeometry_msgs/Pose[] poses\n",
-    "geometry_msgs/Transform": (
-        "geometry_msgs/Vector3 translation\ngeometry_msgs/Quaternion rotation\n"
-    ),
-    "geometry_msgs/TransformStamped": (
-        "std_msgs/Header header\nstring child_frame_id\ngeometry_msgs/Transform transform\n"
-    ),
-    "tf2_msgs/TFMessage": "geometry_msgs/TransformStamped[] transforms\n",
-}
-
-
-def msgdef_text(schema_name: str) -> str:
-    """Return the ``ros2msg`` text of ``pkg/msg/Type`` with its dependencies (rosbag2 layout)."""
-    pkg, _, typ = schema_name.split("/")
-    short = f"{pkg}/{typ}"
-    deps: list[str] = []
-
-    def visit(name: str) -> None:
-        for line in _DEFS[name].splitlines():
-            t = line.split()[0].split("[")[0]
-            if "/" in t and t not in deps:
-                deps.append(t)
-                visit(t)
-
-    visit(short)
-    return _DEFS[short] + "".join(f"{_SEP}\nMSG: {d}\n{_DEFS[d]}" for d in deps)
-
 
 def planar_covariance_6x6(cov3: F64) -> F64:
     """Return the row-major 36 covariance of (x, y, z, rx, ry, rz) from a (x, y, yaw) 3x3."""
