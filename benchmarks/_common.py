@@ -7,7 +7,6 @@ Importing this module puts the repository root on ``sys.path`` so that the bench
 from __future__ import annotations
 
 import argparse
-import io
 import math
 import os
 import platform
@@ -46,23 +45,11 @@ class WeanData:
 def load_wean(log_name: str = "robotdata1", cache_dir: str | None = None) -> WeanData:
     """Read a bundled log + the Wean map via an in-memory MCAP, and the cached range table."""
     from converters.bundled import bundled_log_path, bundled_map_path
-    from converters.course_log import iter_records, summarize_log
-    from converters.maps import read_map
-    from converters.mcap_reader import read_mcap
-    from converters.mcap_writer import write_mcap
+    from converters.convert import read_log_via_mcap
     from pipeline.cache import load_or_build_range_table
 
     t0 = time.perf_counter()
-    grid = read_map(bundled_map_path())
-    log_path = bundled_log_path(log_name)
-    summary = summarize_log(log_path)
-    buf = io.BytesIO()
-    write_mcap(
-        buf, iter_records(log_path), grid, range_max_m=summary.range_max_m,
-        laser_offset=summary.constant_laser_offset(),
-    )  # fmt: skip
-    buf.seek(0)
-    log = read_mcap(buf, require_map=True)
+    log = read_log_via_mcap(bundled_log_path(log_name), bundled_map_path())
     assert log.grid is not None
     t1 = time.perf_counter()
     table = load_or_build_range_table(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import os
 import time
 from dataclasses import dataclass
@@ -10,6 +11,7 @@ from pathlib import Path
 from converters.atomic import atomic_path
 from converters.course_log import ReadStats, iter_records, summarize_log
 from converters.maps import read_map
+from converters.mcap_reader import McapLog, read_mcap
 from converters.mcap_writer import write_mcap
 
 
@@ -75,3 +77,18 @@ def convert_log(
         size_bytes=out_path.stat().st_size,
         laser_offset=laser_offset,
     )
+
+
+def read_log_via_mcap(
+    log_path: str | os.PathLike[str], map_path: str | os.PathLike[str]
+) -> McapLog:
+    """Convert a course log and its map to MCAP in memory and read it back (the one path)."""
+    log_path = Path(log_path)
+    summary = summarize_log(log_path)
+    buf = io.BytesIO()
+    write_mcap(
+        buf, iter_records(log_path), read_map(map_path), range_max_m=summary.range_max_m,
+        laser_offset=summary.constant_laser_offset(),
+    )  # fmt: skip
+    buf.seek(0)
+    return read_mcap(buf, require_map=True)

@@ -9,7 +9,6 @@ package itself.
 
 from __future__ import annotations
 
-import io
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -81,21 +80,9 @@ class WeanLog:
 def read_robotdata1() -> WeanLog:
     """Convert robotdata1 + the bundled map to MCAP in memory and read it back (converters)."""
     from converters.bundled import bundled_log_path, bundled_map_path
-    from converters.course_log import iter_records, summarize_log
-    from converters.maps import read_map
-    from converters.mcap_reader import read_mcap
-    from converters.mcap_writer import write_mcap
+    from converters.convert import read_log_via_mcap
 
-    grid = read_map(bundled_map_path())
-    log_path = bundled_log_path("robotdata1")
-    summary = summarize_log(log_path)
-    buf = io.BytesIO()
-    write_mcap(
-        buf, iter_records(log_path), grid, range_max_m=summary.range_max_m,
-        laser_offset=summary.constant_laser_offset(),
-    )  # fmt: skip
-    buf.seek(0)
-    log = read_mcap(buf, require_map=True)
+    log = read_log_via_mcap(bundled_log_path("robotdata1"), bundled_map_path())
     assert log.grid is not None
     return WeanLog(log.grid, log.scans)
 
