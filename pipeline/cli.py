@@ -251,6 +251,17 @@ def config_write_defaults(
     _guard(go)
 
 
+def _register_command_modules() -> None:
+    """Add the commands that live in their own modules (each imports its work lazily)."""
+    from pipeline import cli_batch, cli_calibrate, cli_landmarks, cli_sim
+
+    for module in (cli_sim, cli_batch, cli_calibrate, cli_landmarks):
+        module.register(app, guard=_guard)
+
+
+_register_command_modules()
+
+
 def main() -> None:
     """Entry point of the console script."""
     use_fast_threading_layer()
