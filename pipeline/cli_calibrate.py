@@ -3,10 +3,184 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from pathlib import Path
+from typing import Annotated, Any
 
 import typer
+
+DEFAULT_PLOT_RANGE_MAX_M = 81.91  # robotdata2..5 (robotdata1: 81.83 m)
 
 
 def register(app: typer.Typer, guard: Callable[[Callable[[], Any]], Any]) -> None:
     """Add this module's commands to ``app``; ``guard`` turns known errors into one line."""
+
+    @app.command()
+    def calibrate(
+        log: Annotated[
+            str,
+            typer.Argument(
+                help="Bundled log name (robotdata1..5), course log (.log/.log.gz) or ROS 2 MCAP."
+            ),
+        ],
+        output: Annotated[
+            Path,
+            typer.Option(
+                "-o", "--output",
+                help="Write the calibrated configuration here (TOML for `mcl run --config`).",
+            ),
+        ],
+        trajectory: Annotated[
+            Path | None,
+            typer.Option(
+                "--trajectory",
+                help="Robot poses of the scans (TUM, e.g. from `mcl run --trajectory`); "
+                "default: run `mcl run` with the base config first and use its estimate "
+                "from convergence on.",
+            ),
+        ] = None,
+        map_path: Annotated[
+            Path | None,
+            typer.Option(
+                "--map",
+                help="Map (bee-map .dat[.gz] or ROS map.yaml); default: the MCAP's /map or "
+                "the bundled Wean map.",
+            ),
+        ] = None,
+        config: Annotated[
+            Path | None,
+            typer.Option(
+                "--config",
+                help="Base configuration (TOML): EM starts from its beam model and the output "
+                "is it with the learned values (default: the shipped defaults).",
+            ),
+        ] = None,
+        plots: Annotated[
+            Path | None,
+            typer.Option(
+                "--plots", help="Write PNG plots (p(z | z*) per z*, parameters) into this folder."
+            ),
+        ] = None,
+        recording: Annotated[
+            Path | None,
+            typer.Option("--recording", help="Write the curves and histograms as a Rerun .rrd."),
+        ] = None,
+        z_star: Annotated[
+            list[float] | None,
+            typer.Option(
+                "--z-star", help="Expected ranges (m) to plot/record (repeatable; default "
+                "1, 2, 5, 10, 20, 40).",
+            ),
+        ] = None,
+        seed: Annotated[
+            int, typer.Option("--seed", help="First seed of the `mcl run` without --trajectory.")
+        ] = 0,
+        tries: Annotated[
+            int,
+            typer.Option("--tries", help="Seeds to try until a run localizes (no --trajectory)."),
+        ] = 3,
+        particles: Annotated[
+            int | None, typer.Option("--particles", help="Particle count of those runs.")
+        ] = None,
+        scans: Annotated[
+            str | None,
+            typer.Option("--scans", metavar="START:STOP", help="Use a slice of the scans only."),
+        ] = None,
+        beam_step: Annotated[
+            int, typer.Option("--beam-step", help="Use every n-th beam of a scan.")
+        ] = 2,
+        max_readings: Annotated[
+            int,
+            typer.Option(
+                "--max-readings", help="Thin the scans so that at most this many readings are fit."
+            ),
+        ] = 400_000,
+        no_motion: Annotated[
+            bool, typer.Option("--no-motion", help="Do not fit the odometry alphas.")
+        ] = False,
+        motion_floor: Annotated[
+            bool,
+            typer.Option(
+                "--motion-floor",
+                help="Let the alpha fit attribute a constant variance to the trajectory's own "
+                "noise (reported, not written).",
+            ),
+        ] = False,
+        progress: Annotated[
+            bool, typer.Option("--progress/--no-progress", help="Progress bar on stderr.")
+        ] = True,
+    ) -> None:
+        """Learn the beam model (EM, Thrun Table 6.2) and odometry alphas; write a config.
+
+        Prints the parameters before and after. Exit status: 0 done, 1 bad input.
+        """
+
+        def go() -> None:
+            from pipeline.calibrate import DEFAULT_Z_STARS_M, CalibrateOptions, summary_text
+            from pipeline.calibrate import calibrate as run_calibration
+            from pipeline.run import console_progress, parse_scan_range
+
+            options = CalibrateOptions(
+                input=log, map_path=map_path, trajectory=trajectory, output=output,
+                config_path=config, seed=seed, tries=tries, particles=particles,
+                scans=parse_scan_range(scans) if scans is not None else None,
+                beam_step=beam_step, max_readings=max_readings, fit_motion=not no_motion,
+                motion_floor=motion_floor, plots_dir=plots, recording=recording,
+                z_stars_m=tuple(z_star) if z_star else DEFAULT_Z_STARS_M,
+            )  # fmt: skip
+            with console_progress(progress) as report:
+                outcome = run_calibration(options, report)
+            typer.echo(summary_text(outcome))
+
+        guard(go)
+
+    @app.command("plot-sensor-model")
+    def plot_sensor_model(
+        output: Annotated[Path, typer.Option("-o", "--output", help="PNG file to write.")],
+        config: Annotated[
+            Path | None,
+            typer.Option("--config", help="Configuration (TOML) whose [beam] model to draw."),
+        ] = None,
+        z_star: Annotated[
+            float, typer.Option("--z-star", help="Expected range z* (m).")
+        ] = 40.0,
+        range_max: Annotated[
+            float,
+            typer.Option("--range-max", help="The laser's maximum range z_max (m)."),
+        ] = DEFAULT_PLOT_RANGE_MAX_M,
+        compare_defaults: Annotated[
+            bool,
+            typer.Option(
+                "--compare-defaults/--no-compare-defaults",
+                help="Also draw the shipped default model (dashed).",
+            ),
+        ] = True,
+    ) -> None:
+        """Draw p(z | z*) of a config's beam model and its four components (PNG)."""
+
+        def go() -> None:
+            from converters.errors import InputError
+            from mcl.calibrate import BeamIntrinsics
+            from mcl.filter import FilterConfig
+            from pipeline.calibrate import model_slices
+            from pipeline.calibrate_plots import plot_sensor_model as draw
+            from pipeline.config import load_config
+
+            if not range_max > 0:
+                raise InputError("--range-max", f"must be > 0, got {range_max}")
+            if not 0 <= z_star <= range_max:
+                raise InputError("--z-star", f"must be in [0, --range-max], got {z_star}")
+            cfg = load_config(config)
+            params = BeamIntrinsics.from_beam_params(cfg.beam)
+            [learned] = model_slices(params, None, (z_star,), range_max)
+            before = None
+            if compare_defaults:
+                default = BeamIntrinsics.from_beam_params(FilterConfig().beam)
+                [before] = model_slices(default, None, (z_star,), range_max)
+            name = str(config) if config is not None else "shipped defaults"
+            draw(
+                learned, output, before=before, title=f"beam model of {name}",
+                learned_label="config", before_label="defaults",
+            )  # fmt: skip
+            typer.echo(f"wrote {output}")
+
+        guard(go)
