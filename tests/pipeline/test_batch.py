@@ -286,3 +286,19 @@ def test_run_job_returns_a_failure_instead_of_raising() -> None:
     out = pb.run_job(job)
     assert not out.ok and out.t_ns is None and out.error is not None
     assert out.error.startswith(f"{BAD_LOG}: no such file or bundled log")
+
+
+def test_record_stores_the_runs_recording(inputs: Inputs, tmp_path: Path) -> None:
+    cfg = pb.load_config_specs([str(inputs.config)])[0]
+    job = pb.Job(cfg.name, cfg.config, inputs.logs[0], "wean_a", 4, scans=(0, 20), record=True)
+    out = pb.run_job(job)
+    assert out.ok and out.recording is not None, out.error
+    rec = pb.store_output(tmp_path, out)
+    d = tmp_path / "quick" / "wean_a" / "seed-4"
+    assert rec.summary is not None and rec.summary["outputs"]["recording"] == "recording.rrd"
+    from rerun.chunk import RrdReader
+
+    assert len(RrdReader(d / "recording.rrd").recordings()) == 1
+    # storing the same run again without a recording leaves no stale one behind
+    pb.store_output(tmp_path, dataclasses.replace(out, recording=None))
+    assert not (d / "recording.rrd").exists() and pb.is_done(d)
