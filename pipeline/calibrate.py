@@ -511,13 +511,11 @@ def _trajectory_from_runs(
 
 def calibrate(options: CalibrateOptions, progress: Progress | None = None) -> CalibrationOutcome:
     """Run ``mcl calibrate``: trajectory, readings, fit; write the config, plots, recording."""
-    from pipeline.run import RunOptions as _RunOptions
-    from pipeline.run import effective_config, load_input
+    from pipeline.config import load_config
+    from pipeline.run import load_input
 
     start = time.perf_counter()
-    base = effective_config(
-        _RunOptions(config_path=options.config_path, config=options.config)
-    )
+    base = options.config if options.config is not None else load_config(options.config_path)
     warnings: list[str] = []
     if options.trajectory is None:
         run_outcome, traj, warnings = _trajectory_from_runs(options, base, progress)

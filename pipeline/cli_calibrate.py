@@ -105,6 +105,12 @@ def register(app: typer.Typer, guard: Callable[[Callable[[], Any]], Any]) -> Non
                 "noise (reported, not written).",
             ),
         ] = False,
+        scan_topic: Annotated[
+            str, typer.Option("--scan-topic", help="LaserScan topic of an input MCAP.")
+        ] = "/scan",
+        odom_topic: Annotated[
+            str, typer.Option("--odom-topic", help="Odometry topic of an input MCAP.")
+        ] = "/odom",
         progress: Annotated[
             bool, typer.Option("--progress/--no-progress", help="Progress bar on stderr.")
         ] = True,
@@ -126,6 +132,7 @@ def register(app: typer.Typer, guard: Callable[[Callable[[], Any]], Any]) -> Non
                 beam_step=beam_step, max_readings=max_readings, fit_motion=not no_motion,
                 motion_floor=motion_floor, plots_dir=plots, recording=recording,
                 z_stars_m=tuple(z_star) if z_star else DEFAULT_Z_STARS_M,
+                scan_topic=scan_topic, odom_topic=odom_topic,
             )  # fmt: skip
             with console_progress(progress) as report:
                 outcome = run_calibration(options, report)
