@@ -245,18 +245,23 @@ class ObstacleParams:
     - ``standing_fraction``: share of people who stand still.
     - ``lateral_min_m`` / ``lateral_max_m``: distance from the route's centre line (m, either
       side), so people pass beside the robot.
+    - ``personal_space_m``: people step aside to keep their centre at least this far from the
+      robot's centre (m), as walkers do; a disc on the laser would hide half the scan.
     """
 
     enabled: bool = False
-    people_per_100m: float = 8.0
+    people_per_100m: float = 6.0
     radius_min_m: float = 0.2
     radius_max_m: float = 0.3
     speed_max_mps: float = 1.3
     standing_fraction: float = 0.3
     lateral_min_m: float = 0.35
     lateral_max_m: float = 0.7
+    personal_space_m: float = 0.8
 
     def __post_init__(self) -> None:
+        if self.personal_space_m < 0:
+            raise ValueError("personal_space_m must be >= 0")
         if self.people_per_100m < 0 or not (0 < self.radius_min_m <= self.radius_max_m):
             raise ValueError("people_per_100m >= 0 and 0 < radius_min_m <= radius_max_m required")
         if not (0.0 <= self.standing_fraction <= 1.0) or self.speed_max_mps < 0.3:
@@ -913,9 +918,11 @@ def beam_noise(true_m: F64, params: LaserParams, rng: np.random.Generator) -> F3
 
 
 def _people_centres(
-    routes: tuple[Route, ...], t_s: F64, params: ObstacleParams, rng: np.random.Generator
-) -> tuple[F64, F64]:
-    """Return (centres (S, P, 2), radii (P,)) of people walking along the routes at times t_s."""
+    routes: tuple[Route, ...], t_s: F64, robot_xy: F64, params: ObstacleParams,
+    rng: np.random.Generator,
+) -> tuple[F64, F64]:  # fmt: skip
+    """Return (centres (S, P, 2), radii (P,)) of people walking along the routes at times t_s
+    (S,), stepping aside from the robot at ``robot_xy`` (S, 2) to keep their personal space."""
     parts: list[F64] = []
     radii: list[F64] = []
     for route in routes:
@@ -948,7 +955,15 @@ def _people_centres(
         parts.append(np.stack([px - lateral * ay / norm, py + lateral * ax / norm], axis=-1))
     if not parts:
         return np.zeros((t_s.shape[0], 0, 2)), np.zeros(0)
-    return np.ascontiguousarray(np.concatenate(parts, axis=1)), np.concatenate(radii)
+    centres = np.concatenate(parts, axis=1)
+    away = centres - robot_xy[:, None, :]
+    dist = np.hypot(away[..., 0], away[..., 1])
+    near = dist < params.personal_space_m
+    # Step straight away from the robot (sideways if exactly on it).
+    unit = np.where(dist[..., None] > 1e-9, away / np.maximum(dist, 1e-9)[..., None], [0.0, 1.0])
+    centres = np.where(near[..., None], robot_xy[:, None, :] + params.personal_space_m * unit,
+                       centres)  # fmt: skip
+    return np.ascontiguousarray(centres), np.concatenate(radii)
 
 
 def true_ranges_m(grid: OccupancyGrid, laser_poses: F64, params: LaserParams) -> F64:
@@ -1072,7 +1087,9 @@ def simulate(
     n_people = 0
     if params.obstacles.enabled:
         t_s = scan_steps.astype(np.float64) * dp.dt_s
-        centres, radii = _people_centres(tuple(routes), t_s, params.obstacles, rng)
+        centres, radii = _people_centres(
+            tuple(routes), t_s, truth_scan[:, :2], params.obstacles, rng
+        )
         n_people = int(radii.shape[0])
         if n_people:
             ranges = occlude_with_discs(

@@ -152,7 +152,7 @@ def register(app: typer.Typer, guard: Callable[[Callable[[], Any]], Any]) -> Non
         people_per_100m: Annotated[
             float,
             typer.Option("--people-per-100m", help="With --dynamic-obstacles: people density."),
-        ] = 8.0,
+        ] = 6.0,
         odometry_noise: Annotated[
             float,
             typer.Option(
