@@ -4,8 +4,8 @@ Steps (Probabilistic Robotics, Thrun, Burgard, Fox 2005):
 
 1. A trajectory: a TUM file matched to the scans by time (``--trajectory``), or the estimate
    of ``mcl run`` with the base configuration (no recording), tried with ``tries`` seeds until
-   one localizes; then only the scans from the run's convergence on (the filter stays
-   converged from there to the end) are used.
+   one localizes; then only the scans on which that run was converged are used (all of them
+   from its first convergence on, except during a dip of the convergence test).
 2. Expected ranges z*: the exact ray caster (Amanatides & Woo 1987) from the laser pose of
    every used scan (the robot pose composed with the log's laser offset, 0.25 m forward on
    the Wean robot), for every ``beam_step``-th beam, capped at the log's range_max.
@@ -110,8 +110,8 @@ class Trajectory:
 
     ``pose`` float64 (S, 3) x_m, y_m, theta_rad in the map frame (NaN where unknown);
     ``usable`` bool (S,): scans to learn from; ``source``: where the poses came from. From a
-    run: its ``seed``, whether it ``localized``, its ``converged_index`` and the median scan
-    agreement over its last 80% (``scan_agreement_median``).
+    run: its ``seed``, whether it ``localized``, its first converged scan ``converged_index``
+    and the median scan agreement over its last 80% (``scan_agreement_median``).
     """
 
     pose: F64
@@ -454,13 +454,16 @@ def _trajectory_from_runs(
 ) -> tuple[RunOutcome, Trajectory, list[str]]:
     """Return (run outcome, trajectory, warnings) of the first of ``tries`` seeds that localizes.
 
-    Without one that localizes, the run with the highest median scan agreement is used.
+    Without one that localizes: the run that ended converged, else the one with the most
+    converged scans, then the highest median scan agreement. The usable scans are those on
+    which the run was converged (from its first convergence on; a short dip of the cluster
+    weight or spread drops only the scans of the dip).
     """
     from pipeline.run import RunOptions
     from pipeline.run import run as run_mcl
 
     best = None
-    best_key = (-1.0, -math.inf)
+    best_key = (-1.0, -1.0, -math.inf)
     warnings: list[str] = []
     for k in range(max(options.tries, 1)):
         seed = options.seed + k
@@ -477,6 +480,7 @@ def _trajectory_from_runs(
         med = s["scan_agreement_median_last80"]
         key = (
             float(s["localized"]) + float(s["converged"]),
+            float(np.count_nonzero(outcome.result.converged)),
             float(med) if med is not None and math.isfinite(med) else -math.inf,
         )
         if key > best_key:
@@ -486,8 +490,8 @@ def _trajectory_from_runs(
     assert best is not None
     outcome, seed = best
     result = outcome.result
-    ci = result.converged_index
-    if ci < 0:
+    usable = np.asarray(result.converged, dtype=bool).copy()
+    if not usable.any():
         raise InputError(
             outcome.input.source,
             f"mcl run did not converge with {options.tries} seed(s); give --trajectory or more "
@@ -495,15 +499,13 @@ def _trajectory_from_runs(
         )
     if not outcome.summary["localized"]:
         warnings.append(
-            f"no run localized in {options.tries} seed(s); using seed {seed}, which converged "
-            "but whose scan agreement is below the localized threshold"
+            f"no run localized in {options.tries} seed(s); using seed {seed}, whose scan "
+            "agreement is below the localized threshold or which did not stay converged"
         )
-    usable = np.zeros(len(result.t_ns), dtype=bool)
-    usable[ci:] = True
     traj = Trajectory(
         pose=np.asarray(result.pose, dtype=np.float64), usable=usable,
         source="mcl run (base config)", seed=seed, localized=bool(outcome.summary["localized"]),
-        converged_index=int(ci),
+        converged_index=int(np.flatnonzero(usable)[0]),
         scan_agreement_median=outcome.summary["scan_agreement_median_last80"],
     )  # fmt: skip
     return outcome, traj, warnings
