@@ -174,6 +174,15 @@ def run(
     """
 
     def go() -> bool:
+        from pipeline.landmark_run import is_landmark_input, run_from_cli
+
+        if is_landmark_input(log):  # a landmark MCAP (mcl simulate-landmarks): issue 8
+            return run_from_cli(
+                log, map_path=map_path, config=config, output=output, particles=particles,
+                seed=seed, trajectory=trajectory, summary_json=summary_json,
+                record=not no_recording, max_recorded_particles=max_recorded_particles,
+                initial_pose=initial_pose, progress=progress,
+            )  # fmt: skip
         from pipeline.run import RunOptions, console_progress, parse_pose, parse_scan_range
         from pipeline.run import run as run_mcl
 
