@@ -25,8 +25,10 @@ Modes (any combination; none given: ``--speed``):
 - ``--compare``: for each log, ``mcl run`` over ``--seeds`` seeds with the shipped defaults and
   with the calibrated config (``--out``/LOG.toml, calibrated first if missing); prints the
   success rate (``localized``: converged and median scan agreement over the last 80% >= 0.85)
-  and the median over seeds of that scan agreement. The issue's comparison is 20 seeds on all
-  five logs (``--compare --seeds 20``): about 200 runs, tens of minutes on 2 cores.
+  and the median over seeds of that scan agreement; ``--beam-only`` adds the calibrated beam
+  model with the default alphas. The issue's comparison is 20 seeds on all five logs
+  (``--compare --seeds 20``): 200 runs (300 with ``--beam-only``), about an hour on 2 quiet
+  cores (robotdata2 alone has 2251 scans).
 
 Calibration and evaluation use different seeds (``--calib-seed``, default 1000, vs 0..N-1).
 """
@@ -239,9 +241,15 @@ def real(logs: list[str], out_dir: Path, calib_seed: int, tries: int, beam_step:
 
 
 def compare(
-    logs: list[str], seeds: int, out_dir: Path, calib_seed: int, tries: int, beam_step: int
-) -> None:
-    """Run defaults vs calibrated config over seeds; print success rates and agreement."""
+    logs: list[str], seeds: int, out_dir: Path, calib_seed: int, tries: int, beam_step: int,
+    beam_only: bool,
+) -> None:  # fmt: skip
+    """Run defaults vs calibrated config over seeds; print success rates and agreement.
+
+    With ``beam_only`` a third config, the calibrated beam model with the default alphas,
+    separates the effect of the sensor model from that of the motion model.
+    """
+    from mcl.filter import FilterConfig
     from pipeline.config import load_config
     from pipeline.run import RunOptions, run
 
@@ -250,7 +258,10 @@ def compare(
         cfg_path = out_dir / f"{log}.toml"
         if not cfg_path.is_file():
             calibrate_log(log, out_dir, calib_seed, tries, beam_step)
-        configs = {"defaults": None, "calibrated": load_config(cfg_path)}
+        calibrated = load_config(cfg_path)
+        configs: dict[str, FilterConfig | None] = {"defaults": None, "calibrated": calibrated}
+        if beam_only:
+            configs["beam only"] = dataclasses.replace(calibrated, motion=FilterConfig().motion)
         stats: dict[str, tuple[int, list[float], float]] = {}
         for name, cfg in configs.items():
             ok = 0
@@ -262,16 +273,15 @@ def compare(
                 m = s["scan_agreement_median_last80"]
                 med.append(float(m) if m is not None else float("nan"))
             stats[name] = (ok, med, time.perf_counter() - t0)
-        d, c = stats["defaults"], stats["calibrated"]
-        rows.append([
-            log, f"{d[0]}/{seeds}", f"{c[0]}/{seeds}", f"{statistics.median(d[1]):.3f}",
-            f"{statistics.median(c[1]):.3f}", f"{d[2]:.0f}", f"{c[2]:.0f}",
-        ])  # fmt: skip
-        print(f"# {log}: defaults {d[0]}/{seeds}, calibrated {c[0]}/{seeds}", flush=True)
+        for name, (ok, med, sec) in stats.items():
+            rows.append([log, name, f"{ok}/{seeds}", f"{statistics.median(med):.3f}",
+                         f"{min(med):.3f}", f"{sec:.0f}"])  # fmt: skip
+        print("# " + log + ": " + ", ".join(f"{k} {v[0]}/{seeds}" for k, v in stats.items()),
+              flush=True)  # fmt: skip
     print(f"## defaults vs calibrated config, {seeds} seeds per log (seeds 0..{seeds - 1})")
     print_table(
-        ["log", "localized (defaults)", "localized (calibrated)", "median agreement (def.)",
-         "median agreement (cal.)", "s (def.)", "s (cal.)"],
+        ["log", "config", "localized", "median scan agreement (median over seeds)", "worst",
+         "s"],
         rows,
     )  # fmt: skip
     print()
@@ -284,6 +294,10 @@ def main() -> None:
     ap.add_argument("--simulated", action="store_true", help="learned vs simulator parameters")
     ap.add_argument("--real", action="store_true", help="learned parameters per bundled log")
     ap.add_argument("--compare", action="store_true", help="defaults vs calibrated over seeds")
+    ap.add_argument(
+        "--beam-only", action="store_true",
+        help="--compare: also the calibrated beam model with the default alphas",
+    )  # fmt: skip
     ap.add_argument("--logs", nargs="+", default=list(LOGS))
     ap.add_argument("--seeds", type=int, default=20, help="--compare: seeds per log and config")
     ap.add_argument("--out", type=Path, default=Path("runs/calibration"),
@@ -309,7 +323,8 @@ def main() -> None:
     if args.real:
         real(args.logs, args.out, args.calib_seed, args.tries, args.beam_step)
     if args.compare:
-        compare(args.logs, args.seeds, args.out, args.calib_seed, args.tries, args.beam_step)
+        compare(args.logs, args.seeds, args.out, args.calib_seed, args.tries, args.beam_step,
+                args.beam_only)  # fmt: skip
     footer()
     if not ok:
         sys.exit(1)

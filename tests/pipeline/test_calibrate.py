@@ -21,6 +21,7 @@ from typer.testing import CliRunner
 
 from converters.bundled import bundled_log_path, bundled_map_path
 from converters.convert import read_log_via_mcap
+from converters.errors import InputError
 from mcl.filter import FilterConfig
 from mcl.motion import compose_delta
 from mcl.types import ScanSequence
@@ -199,3 +200,49 @@ def test_written_config_is_documented(outcome: pc.CalibrationOutcome) -> None:
     assert text.startswith("# Filter configuration")
     assert "Calibrated by `mcl calibrate` from slice" in text
     assert text.endswith(render_config(outcome.calibration.after).split("[filter]", 1)[1])
+
+
+def fake_run(converged: list[bool], localized: bool, agreement: float) -> object:
+    """Return what `_trajectory_from_runs` reads of a pipeline.run.RunOutcome."""
+    from types import SimpleNamespace
+
+    c = np.array(converged)
+    result = SimpleNamespace(converged=c, pose=np.arange(3.0 * c.size).reshape(-1, 3))
+    summary = {
+        "localized": localized, "converged": bool(c[-1]),
+        "scan_agreement_median_last80": agreement,
+    }  # fmt: skip
+    return SimpleNamespace(result=result, summary=summary, input=SimpleNamespace(source="log"))
+
+
+def test_runs_until_one_localizes(monkeypatch: pytest.MonkeyPatch) -> None:
+    import pipeline.run
+
+    runs = {
+        5: fake_run([False, True, True, False], False, 0.5),
+        6: fake_run([False, True, False, True, True], True, 0.9),
+        7: fake_run([True] * 5, True, 0.95),
+    }
+    seen: list[int] = []
+
+    def run(options: object, progress: object = None) -> object:
+        seen.append(options.seed)  # type: ignore[attr-defined]
+        return runs[options.seed]  # type: ignore[attr-defined]
+
+    monkeypatch.setattr(pipeline.run, "run", run)
+    opts = pc.CalibrateOptions(seed=5, tries=3)
+    _, traj, warnings = pc._trajectory_from_runs(opts, FilterConfig(), None)
+    assert seen == [5, 6] and traj.seed == 6 and warnings == []
+    # Every converged scan is used, also after a dip.
+    assert traj.usable.tolist() == [False, True, False, True, True]
+    assert traj.converged_index == 1 and traj.localized
+    # None localizes: the one with the most converged scans, with a warning.
+    runs[6] = fake_run([False, True, False, False, False], False, 0.9)
+    runs[7] = fake_run([False, False, False, False, False], False, 0.99)
+    seen.clear()
+    _, traj, warnings = pc._trajectory_from_runs(opts, FilterConfig(), None)
+    assert seen == [5, 6, 7] and traj.seed == 5 and len(warnings) == 1
+    # None converges at all: an error naming the input.
+    runs[5] = runs[6] = runs[7]
+    with pytest.raises(InputError, match="did not converge with 3 seed"):
+        pc._trajectory_from_runs(opts, FilterConfig(), None)
