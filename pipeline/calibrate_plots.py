@@ -119,7 +119,7 @@ def plot_sensor_model(
     ax_zoom.set_xlim(lo, hi)
     ax_zoom.set_xlabel("measured range z (m)")
     ax_zoom.set_ylabel("density (1/m)")
-    ax_zoom.set_title(f"around z* (learned sigma_hit = {sig:.3g} m)", y=1.01)
+    ax_zoom.set_title(f"around z* ({learned_label} sigma_hit = {sig:.3g} m)", y=1.01)
     ax_zoom.legend(fontsize=7)
 
     # The four components, each alone.
