@@ -33,9 +33,9 @@ def register(app: typer.Typer, guard: Callable[[Callable[[], Any]], Any]) -> Non
             Path | None,
             typer.Option(
                 "--trajectory",
-                help="Robot poses of the scans (TUM, e.g. from `mcl run --trajectory`); "
-                "default: run `mcl run` with the base config first and use its estimate "
-                "from convergence on.",
+                help="Robot poses of the scans (TUM, matched by time; every matched pose is "
+                "used, so cut a filter's unconverged start with --scans); default: run `mcl "
+                "run` with the base config first and use its estimate on the converged scans.",
             ),
         ] = None,
         map_path: Annotated[
