@@ -387,6 +387,8 @@ def read_landmark_mcap(
         lmap = LandmarkMap(x, y, ids, grid)
     except ValueError as exc:
         raise InputError(name, f"topic {LANDMARK_MAP_TOPIC}: {exc}") from None
+    if len(lmap) == 0 and grid is None:
+        raise InputError(name, f"topic {LANDMARK_MAP_TOPIC}: no landmarks and no {MAP_TOPIC}")
     seq = _sequence(ranges, odom, truth)
     unknown = int((lmap.index_of(seq.ids) < 0).sum())
     return LandmarkLog(lmap, seq, name, tuple(sorted(topics)), unknown)

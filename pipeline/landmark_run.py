@@ -24,7 +24,14 @@ import numpy as np
 
 from converters.atomic import atomic_path
 from converters.errors import InputError
-from mcl.landmarks import LandmarkConfig, LandmarkMap, LandmarkRunResult, LandmarkSequence
+from mcl.estimate import Estimate
+from mcl.landmarks import (
+    LandmarkConfig,
+    LandmarkFilter,
+    LandmarkMap,
+    LandmarkRunResult,
+    LandmarkSequence,
+)
 from pipeline.run import Progress
 
 LOCALIZED_MIN_AGREEMENT = 0.8
@@ -237,7 +244,7 @@ def run_landmarks(options: LandmarkRunOptions, progress: Progress | None = None)
     history = ParticleHistory(options.max_recorded_particles) if options.record else None
     total = len(seq)
 
-    def on_step(i: int, pf: Any, est: Any) -> None:
+    def on_step(i: int, pf: LandmarkFilter, est: Estimate) -> None:
         if history is not None:
             history.add(i, pf)
         report("filter", i + 1, total)

@@ -226,3 +226,15 @@ def test_odometry_is_interpolated_between_stamps() -> None:
     got = lm.read_landmark_mcap(io.BytesIO(buf.getvalue())).sequence
     np.testing.assert_allclose(got.odom, seq.odom, atol=1e-12)
     assert got.truth is None and got.counts.tolist() == [1, 0, 1]
+
+
+def test_a_landmark_mcap_without_landmarks_or_grid_is_an_error() -> None:
+    empty = LandmarkMap(np.zeros(0), np.zeros(0), np.zeros(0, dtype=np.int64))
+    seq = LandmarkSequence(
+        t_ns=np.array([0], dtype=np.int64), odom=np.zeros((1, 3)), start=np.array([0, 0]),
+        ids=np.zeros(0, dtype=np.int64), range_m=np.zeros(0), bearing_rad=np.zeros(0),
+    )  # fmt: skip
+    buf = io.BytesIO()
+    lm.write_landmark_mcap(buf, empty, seq)
+    with pytest.raises(InputError, match="/landmark_map: no landmarks and no /map"):
+        lm.read_landmark_mcap(io.BytesIO(buf.getvalue()))
