@@ -13,7 +13,9 @@ from typing import Protocol
 
 import numpy as np
 
-from mcl.estimate import Estimate, EstimatorParams, estimate_pose
+from mcl.augmented import AugmentedParams, AugmentedState
+from mcl.estimate import Estimate, EstimatorParams, cluster_labels, estimate_pose
+from mcl.hypotheses import HypothesisParams, keep_hypotheses
 from mcl.kld import KldParams, kld_count
 from mcl.motion import OdometryMotionParams, compose_delta, odometry_delta, sample_odometry_motion
 from mcl.policy import PolicyState, ResamplePolicy, make_policy
@@ -82,6 +84,10 @@ class StepHealth:
     - ``odometry_jump_m``: distance between this estimate and the previous one moved by odometry.
     - ``tempering_scale``: factor in (0, 1] the adaptive tempering applied to the sensor
       model's tempered log-likelihood on this step (1 when it did not bind).
+    - ``n_injected``: random particles injected at this step's resampling (augmented MCL).
+    - ``log_w_slow``, ``log_w_fast``: log of augmented MCL's long- and short-term average
+      likelihood per measurement (nats; NaN before the first update).
+    - ``n_kept``: clusters topped up to keep their hypothesis alive at this resampling.
     """
 
     updated: bool
@@ -93,6 +99,10 @@ class StepHealth:
     scan_agreement: float
     odometry_jump_m: float
     tempering_scale: float = 1.0
+    n_injected: int = 0
+    log_w_slow: float = float("nan")
+    log_w_fast: float = float("nan")
+    n_kept: int = 0
 
 
 @dataclass(frozen=True)
@@ -111,6 +121,8 @@ class FilterConfig:
       the sensor model's tempering is scaled down on steps where it would shrink it more
       (adaptive tempering, Jasra et al. 2011). None: off.
     - ``agreement_tolerance_m``: scan agreement counts end points within this of an obstacle.
+    - ``hypotheses``: keep the heaviest clusters alive through resampling (mcl.hypotheses).
+    - ``augmented``: random-particle injection of augmented MCL (mcl.augmented).
     """
 
     n_particles: int = 30_000
@@ -122,13 +134,15 @@ class FilterConfig:
     resample_on_motion: bool = True
     resample_ess_fraction: float | None = 0.5
     resample_every_n: int = 1
-    adaptive_tempering_ess_ratio: float | None = 0.8
+    adaptive_tempering_ess_ratio: float | None = 0.5
     agreement_tolerance_m: float = 0.2
     motion: OdometryMotionParams = field(default_factory=OdometryMotionParams)
     beam: BeamModelParams = field(default_factory=BeamModelParams)
     likelihood_field: LikelihoodFieldParams = field(default_factory=LikelihoodFieldParams)
     estimator: EstimatorParams = field(default_factory=EstimatorParams)
     kld: KldParams = field(default_factory=KldParams)
+    hypotheses: HypothesisParams = field(default_factory=HypothesisParams)
+    augmented: AugmentedParams = field(default_factory=AugmentedParams)
 
     def __post_init__(self) -> None:
         if self.n_particles < 1:
@@ -149,6 +163,16 @@ class SensorLike(Protocol):
     def log_likelihood(self, particles: Particles, scan: Scan, converged: bool = True) -> F64:
         """Return tempered log p(scan | particle) per particle (N,); ``converged``: tracking."""
         ...
+
+
+def nats_per_measurement(sensor: SensorLike, scan: Scan) -> float:
+    """Return the factor turning the sensor's log-likelihood into nats per measurement.
+
+    Sensor models may define ``nats_per_measurement(scan)`` (1 / (tempering x beams)); one
+    that does not is taken to return nats per scan.
+    """
+    fn = getattr(sensor, "nats_per_measurement", None)
+    return float(fn(scan)) if fn is not None else 1.0
 
 
 @dataclass(frozen=True)
@@ -241,6 +265,8 @@ class ParticleFilter:
         self.last_odom: F64 | None = None
         self.last_health: StepHealth | None = None
         self.zero_likelihood_events = 0
+        self.augmented = AugmentedState()
+        self.injected = np.zeros(len(self.particles), dtype=np.bool_)  # injected at last resample
 
     def _moved(self, odom: F64) -> bool:
         assert self.odom_ref is not None
@@ -266,6 +292,8 @@ class ParticleFilter:
             moved = self._moved(odom)
             do_update = moved
         p = self.particles
+        n_injected = 0
+        n_kept = 0
         zero = False
         resampled = False
         ess = float("nan")
@@ -299,6 +327,11 @@ class ParticleFilter:
                     post = np.where(alive, post, -np.inf)
                 log_w = post - normalized_weights(post)[1]
                 log_w = np.where(np.isfinite(log_w), log_w, -1e300)
+                if self.config.augmented.enabled:
+                    # Weighted-average likelihood of the scan (Table 8.3 line 6), per measurement.
+                    log_avg = normalized_weights(np.where(alive, p.log_w + ll, -np.inf))[1]
+                    per = log_avg * nats_per_measurement(self.sensor, scan)
+                    self.augmented = self.augmented.updated(per, self.config.augmented)
             p = Particles(p.x, p.y, p.theta, log_w)
             w = p.weights()
             ess = effective_sample_size(w)
@@ -306,8 +339,10 @@ class ParticleFilter:
             state = PolicyState(moved, ess, len(p), self.n_updates)
             est = estimate_pose(p.x, p.y, p.theta, w, self.config.estimator)
             if self.policy(state):
-                p = p.take(self._resample_indices(p, w))
+                p, n_injected, n_kept = self._resample(p, w)
                 resampled = True
+            else:
+                self.injected = np.zeros(len(p), dtype=np.bool_)
             self.particles = p
         else:
             assert self.last_estimate is not None and self.last_odom is not None
@@ -324,30 +359,82 @@ class ParticleFilter:
             jump = float(math.hypot(est.pose[0] - pred[0], est.pose[1] - pred[1]))
         agreement = self.scan_agreement(est.pose, scan)
         spread = float(math.sqrt(max(est.mean_cov[0, 0] + est.mean_cov[1, 1], 0.0)))
+        aug = self.augmented
         self.last_health = StepHealth(
             do_update, resampled, zero, ess, len(self.particles), spread, agreement, jump,
-            tempering,
+            tempering, n_injected,
+            aug.log_w_slow if aug.log_w_slow is not None else float("nan"),
+            aug.log_w_fast if aug.log_w_fast is not None else float("nan"),
+            n_kept,
         )  # fmt: skip
         self.last_estimate = est
         self.last_odom = odom.copy()
         return est
 
-    def _resample_indices(self, p: Particles, w: F64) -> np.ndarray:
-        """Return ancestor indices: N of them, or a KLD-sized set (Fox 2003) when enabled."""
+    def _resample(self, p: Particles, w: F64) -> tuple[Particles, int, int]:
+        """Return (resampled particles, number injected, clusters kept).
+
+        The count is N, or KLD-sized (Fox 2003) when enabled; a share of it is drawn uniformly
+        from free space when augmented MCL asks for it (Thrun Table 8.3), and the heaviest
+        clusters are topped up to keep their hypotheses (mcl.hypotheses).
+        """
+        rng = self.rng
         k = self.config.kld
-        if not k.enabled:
-            return self.resample(w, len(p), self.rng)
-        idx = self.resample(w, k.max_particles, self.rng)
-        # KLD-sampling reads candidates in random order: shuffle the (sorted) ancestors.
-        idx = idx[self.rng.permutation(idx.shape[0])]
-        f = self.free
-        nbx = int(math.ceil((int(f.ix.max()) + 1) * f.resolution_m / k.bin_m)) + 1
-        nby = int(math.ceil((int(f.iy.max()) + 1) * f.resolution_m / k.bin_m)) + 1
-        n = kld_count(
-            p.x[idx], p.y[idx], p.theta[idx], f.origin_x_m, f.origin_y_m, nbx, nby, k.bin_m,
-            k.bin_rad, k.epsilon, k.z_quantile, k.min_particles, k.max_particles,
-        )  # fmt: skip
-        return np.sort(idx[:n])
+        candidates: np.ndarray | None = None
+        if k.enabled:
+            idx = self.resample(w, k.max_particles, rng)
+            # KLD-sampling reads candidates in random order: shuffle the (sorted) ancestors.
+            candidates = idx[rng.permutation(idx.shape[0])]
+            f = self.free
+            nbx = int(math.ceil((int(f.ix.max()) + 1) * f.resolution_m / k.bin_m)) + 1
+            nby = int(math.ceil((int(f.iy.max()) + 1) * f.resolution_m / k.bin_m)) + 1
+            c = candidates
+            n = kld_count(
+                p.x[c], p.y[c], p.theta[c], f.origin_x_m, f.origin_y_m, nbx, nby, k.bin_m,
+                k.bin_rad, k.epsilon, k.z_quantile, k.min_particles, k.max_particles,
+            )  # fmt: skip
+        else:
+            n = len(p)
+        aug = self.config.augmented
+        share = self.augmented.injection_share(aug)
+        n_inject = int(rng.binomial(max(n, aug.pool_particles), share)) if share > 0.0 else 0
+        n_main = n
+        if candidates is not None:
+            ancestors = np.sort(candidates[:n_main])
+        else:
+            ancestors = self.resample(w, n_main, rng)
+        log_w = np.full(n_main, -math.log(n_main))
+        n_kept = 0
+        h = self.config.hypotheses
+        if h.enabled:
+            e = self.config.estimator
+            labels, n_labels = cluster_labels(p.x, p.y, p.theta, e.cell_m, e.cell_rad)
+            before = ancestors.shape[0]
+            ancestors, log_w = keep_hypotheses(
+                ancestors, p.log_w, labels, n_labels, h, self.resample, rng
+            )
+            n_kept = int(np.unique(labels[ancestors[before:]]).shape[0])
+        new = Particles(
+            np.ascontiguousarray(p.x[ancestors]),
+            np.ascontiguousarray(p.y[ancestors]),
+            np.ascontiguousarray(p.theta[ancestors]),
+            log_w,
+        )
+        injected = np.zeros(len(new), dtype=np.bool_)
+        if n_inject > 0:
+            r = init_uniform_free(self.free, n_inject, rng)
+            main_share = math.log(n_main / (n_main + n_inject))
+            new = Particles(
+                np.concatenate([new.x, r.x]),
+                np.concatenate([new.y, r.y]),
+                np.concatenate([new.theta, r.theta]),
+                np.concatenate(
+                    [new.log_w + main_share, np.full(n_inject, -math.log(n_main + n_inject))]
+                ),
+            )
+            injected = np.concatenate([injected, np.ones(n_inject, dtype=np.bool_)])
+        self.injected = injected
+        return new, n_inject, n_kept
 
     def scan_agreement(self, pose: F64, scan: Scan) -> float:
         """Return the share of non-max beams whose end point is within tolerance of an obstacle."""

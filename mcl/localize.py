@@ -87,6 +87,23 @@ def geometry_of(scans: ScanSequence) -> ScanGeometry:
 
 
 @dataclass(frozen=True)
+class RecoverySeries:
+    """Per-scan signals of the robustness parts, over S scans.
+
+    ``n_injected`` int64 (S,) random particles injected by augmented MCL; ``log_w_slow``,
+    ``log_w_fast`` float64 (S,) its long- and short-term average likelihood per measurement
+    (nats, NaN before the first update); ``n_kept`` int64 (S,) clusters topped up to keep
+    their hypothesis; ``tempering_scale`` float64 (S,) the adaptive tempering factor.
+    """
+
+    n_injected: I64
+    log_w_slow: F64
+    log_w_fast: F64
+    n_kept: I64
+    tempering_scale: F64
+
+
+@dataclass(frozen=True)
 class RunResult:
     """Per-scan results of a run, struct of arrays over S scans.
 
@@ -113,6 +130,7 @@ class RunResult:
     compute_ms: F64
     seed: int
     filter_seconds: float
+    recovery: RecoverySeries | None = None
 
     @property
     def converged_index(self) -> int:
@@ -159,6 +177,8 @@ def run_filter(
     flags = np.zeros((4, s), dtype=np.bool_)
     vals = np.zeros((7, s))
     n_part = np.zeros(s, dtype=np.int64)
+    counts = np.zeros((2, s), dtype=np.int64)  # injected, kept
+    rec = np.zeros((3, s))  # log_w_slow, log_w_fast, tempering scale
     ranges = scans.ranges_m.astype(np.float64)
     t_start = time.perf_counter()
     prev = scans.odom[0]
@@ -172,6 +192,8 @@ def run_filter(
         cov[i] = est.cov
         flags[:, i] = (est.converged, h.updated, h.resampled, h.zero_likelihood)
         n_part[i] = h.n_particles
+        counts[:, i] = (h.n_injected, h.n_kept)
+        rec[:, i] = (h.log_w_slow, h.log_w_fast, h.tempering_scale)
         vals[:6, i] = (
             h.ess, h.spread_m, h.scan_agreement, h.odometry_jump_m, est.cluster_weight, 0.0
         )
@@ -184,4 +206,5 @@ def run_filter(
         resampled=flags[2], zero_likelihood=flags[3], ess=vals[0], n_particles=n_part,
         spread_m=vals[1], scan_agreement=vals[2], odometry_jump_m=vals[3],
         cluster_weight=vals[4], compute_ms=vals[6], seed=int(seed), filter_seconds=total,
+        recovery=RecoverySeries(counts[0], rec[0], rec[1], counts[1], rec[2]),
     )  # fmt: skip

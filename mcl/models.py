@@ -104,6 +104,10 @@ class BeamModel:
         out: F64 = self.params.tempering * ll
         return out
 
+    def nats_per_measurement(self, scan: Scan) -> float:
+        """Return 1 / (tempering x beams used): tempered log-likelihood -> nats per beam."""
+        return 1.0 / (self.params.tempering * self.beam_idx.shape[0])
+
 
 def laser_poses(x: F64, y: F64, theta: F64, offset: F64) -> F64:
     """Return float64 (N, 3) laser poses of robot poses (N,) with laser ``offset`` (3,)."""
@@ -152,6 +156,10 @@ class LikelihoodFieldModel:
         ll[~self.admissible.contains(p.x, p.y)] = floor * self.beam_idx.shape[0]
         out: F64 = self.params.tempering * ll
         return out
+
+    def nats_per_measurement(self, scan: Scan) -> float:
+        """Return 1 / (tempering x beams used): tempered log-likelihood -> nats per beam."""
+        return 1.0 / (self.params.tempering * self.beam_idx.shape[0])
 
 
 __all__ = ["Admissible", "BeamModel", "LikelihoodFieldModel", "laser_pose", "laser_poses"]

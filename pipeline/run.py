@@ -37,6 +37,7 @@ DEFAULT_LOG = "robotdata1"
 DEFAULT_MAX_RECORDED_PARTICLES = 2000
 LOCALIZED_MIN_AGREEMENT = 0.85
 LOCALIZED_LAST_FRACTION = 0.8
+LOCALIZED_MAX_JUMP_M = 0.5
 _MCAP_MAGIC = b"\x89MCAP"
 _TABLE_MAX_RANGE_M = 655.0  # uint16 centimetres
 
@@ -236,20 +237,32 @@ def effective_config(options: RunOptions) -> FilterConfig:
 
 
 def localization_verdict(result: RunResult) -> dict[str, Any]:
-    """Return whether the run localized: converged and median agreement (last 80%) >= 0.85."""
+    """Return whether the run localized (truth-free, issue 3's criteria).
+
+    Localized: converged from some scan to the end, median scan agreement over the last 80%
+    of the scans >= 0.85, and after convergence no estimate moved more than 0.5 m beyond what
+    the odometry explains between consecutive scans (a jump means it was lost).
+    """
     s = len(result.t_ns)
     tail = result.scan_agreement[math.floor((1.0 - LOCALIZED_LAST_FRACTION) * s) :]
     finite = tail[np.isfinite(tail)]
     median = float(np.median(finite)) if finite.size else float("nan")
-    converged = result.converged_index >= 0
+    ci = result.converged_index
+    converged = ci >= 0
+    after = result.odometry_jump_m[ci + 1 :] if converged else np.zeros(0)
+    max_jump = float(after.max()) if after.size else 0.0
+    n_jumps = int((after > LOCALIZED_MAX_JUMP_M).sum())
     return {
         "converged": bool(converged),
         "scan_agreement_median_last80": median,
-        "localized": bool(converged and median >= LOCALIZED_MIN_AGREEMENT),
+        "max_jump_after_convergence_m": max_jump,
+        "n_jumps_after_convergence": n_jumps,
+        "localized": bool(converged and median >= LOCALIZED_MIN_AGREEMENT and n_jumps == 0),
         "criteria": {
             "converged": "the filter is converged from some scan to the end",
             "min_median_scan_agreement": LOCALIZED_MIN_AGREEMENT,
             "over_last_fraction_of_scans": LOCALIZED_LAST_FRACTION,
+            "max_jump_after_convergence_m": LOCALIZED_MAX_JUMP_M,
         },
     }
 
@@ -291,8 +304,21 @@ def build_summary(
         "n_updates": int(result.updated.sum()),
         "n_resampled": int(result.resampled.sum()),
         "n_zero_likelihood": int(result.zero_likelihood.sum()),
+        **_recovery_summary(result),
         "seconds": {k: round(v, 4) for k, v in dataclasses.asdict(timings).items()},
         "outputs": {k: str(v) for k, v in outputs.items()},
+    }
+
+
+def _recovery_summary(result: RunResult) -> dict[str, Any]:
+    """Return the augmented-MCL and hypothesis-keeping counts of a run."""
+    rs = result.recovery
+    if rs is None:
+        return {}
+    return {
+        "n_injected_total": int(rs.n_injected.sum()),
+        "n_injection_steps": int((rs.n_injected > 0).sum()),
+        "n_kept_hypotheses_max": int(rs.n_kept.max()) if rs.n_kept.size else 0,
     }
 
 

@@ -3,7 +3,7 @@
 Entities, in map coordinates (metres), one subtree per log:
 
 - ``<log>/map``: the occupancy map image scaled into map coordinates (static), logged exactly
-  as in a run's recording (``recordings.rerun_recording.map_image``);
+  as in a run's recording (``recordings.rerun_recording.log_map``), y-flipped to point up;
 - ``<log>/<config>/seed-<n>``: the whole estimated trajectory as a line strip (static), in
   the seed's colour, thin and faded when the run did not succeed;
 - ``<log>/<config>/seed-<n>/pose``: the estimate at each scan on the ``scan_time`` timeline
@@ -26,7 +26,13 @@ import numpy as np
 
 from converters.atomic import atomic_path
 from mcl.types import F64, I64, OccupancyGrid
-from recordings.rerun_recording import APPLICATION_ID, SCAN_TIME, map_image
+from recordings.rerun_recording import (
+    APPLICATION_ID,
+    SCAN_TIME,
+    log_map,
+    log_world_frame,
+    world_bounds,
+)
 
 __all__ = ["ComparisonLog", "ComparisonTrack", "blueprint", "seed_color", "write_comparison"]
 
@@ -77,13 +83,14 @@ def blueprint(logs: Sequence[ComparisonLog]) -> Any:
 
     views = []
     for log in logs:
-        bounds = None
-        if log.grid is not None:
-            w, h = log.grid.size_m
-            x0, y0 = log.grid.origin_x_m, log.grid.origin_y_m
-            bounds = rrb.VisualBounds2D(x_range=[x0, x0 + w], y_range=[y0, y0 + h])
+        bounds = world_bounds(log.grid) if log.grid is not None else None
         views.append(
-            rrb.Spatial2DView(name=log.name, origin=f"/{_part(log.name)}", visual_bounds=bounds)
+            rrb.Spatial2DView(
+                name=log.name,
+                origin="/",
+                contents=f"/{_part(log.name)}/**",
+                visual_bounds=bounds,
+            )
         )
     root = views[0] if len(views) == 1 else rrb.Tabs(*views)
     return rrb.Blueprint(
@@ -98,21 +105,6 @@ def _decimate(xy: F64) -> F64:
     """Return at most about _MAX_POINTS points of a (S, 2) path, keeping its last point."""
     d = max(1, math.ceil(xy.shape[0] / _MAX_POINTS))
     return xy if d == 1 else np.concatenate([xy[::d], xy[-1:]])
-
-
-def _log_map(rec: Any, entity: str, grid: OccupancyGrid) -> None:
-    """Log the map image at ``entity``, scaled into map coordinates, as the run recordings do."""
-    import rerun as rr
-
-    rec.log(
-        entity,
-        rr.Transform3D(
-            translation=[grid.origin_x_m, grid.origin_y_m, 0.0],
-            scale=[grid.resolution_m, grid.resolution_m, 1.0],
-        ),
-        rr.Image(map_image(grid), color_model="L", draw_order=-20.0),
-        static=True,
-    )
 
 
 def _log_track(rec: Any, base: str, track: ComparisonTrack) -> None:
@@ -163,8 +155,9 @@ def write_comparison(path: str | os.PathLike[str], logs: Sequence[ComparisonLog]
             rec.send_recording_name("batch comparison")
             for log in logs:
                 root = _part(log.name)
+                log_world_frame(rec, root)
                 if log.grid is not None:
-                    _log_map(rec, f"{root}/map", log.grid)
+                    log_map(rec, f"{root}/map", log.grid)
                 for track in log.tracks:
                     _log_track(rec, f"{root}/{_part(track.config)}/seed-{track.seed}", track)
             rec.flush()

@@ -37,7 +37,13 @@ from converters.atomic import atomic_path
 from mcl.landmarks import LandmarkMap, LandmarkRunResult, LandmarkSequence
 from mcl.types import F32, F64, I64
 from recordings.particles import ParticleHistory
-from recordings.rerun_recording import APPLICATION_ID, RecordingStats, map_image, mass_colors
+from recordings.rerun_recording import (
+    APPLICATION_ID,
+    RecordingStats,
+    log_map,
+    log_world_frame,
+    mass_colors,
+)
 
 STEP = "step"
 SENSOR_TIME = "sensor_time"
@@ -166,8 +172,10 @@ def blueprint(lmap: LandmarkMap, has_truth: bool) -> Any:
         rrb.Horizontal(
             rrb.Spatial2DView(
                 name="Map",
-                origin="/world",
-                visual_bounds=rrb.VisualBounds2D(x_range=[x0, x1], y_range=[y0, y1]),
+                origin="/",
+                contents="/world/**",
+                # the y-flip of log_world_frame: map +y points up on screen
+                visual_bounds=rrb.VisualBounds2D(x_range=[x0, x1], y_range=[-y1, -y0]),
             ),
             rrb.Vertical(*series, row_shares=shares),
             column_shares=[3, 2],
@@ -231,16 +239,9 @@ def _log_static(rec: Any, lmap: LandmarkMap, has_truth: bool) -> None:
     import rerun as rr
 
     g = lmap.grid
+    log_world_frame(rec)
     if g is not None:
-        rec.log(
-            "world/map",
-            rr.Transform3D(
-                translation=[g.origin_x_m, g.origin_y_m, 0.0],
-                scale=[g.resolution_m, g.resolution_m, 1.0],
-            ),
-            rr.Image(map_image(g), color_model="L", draw_order=-20.0),
-            static=True,
-        )
+        log_map(rec, "world/map", g)
     rec.log(
         "world/landmarks",
         rr.Points2D(

@@ -15,6 +15,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import NDArray
 
 from mcl.filter import ParticleFilter, Particles
 from mcl.types import F32, F64, I64
@@ -66,6 +67,7 @@ class ParticleHistory:
     _y: list[F32] = field(default_factory=list, repr=False)
     _theta: list[F32] = field(default_factory=list, repr=False)
     _mass: list[F32] = field(default_factory=list, repr=False)
+    _injected: list[NDArray[np.bool_]] = field(default_factory=list, repr=False)
     _lengths: list[int] = field(default_factory=list, repr=False)
     _last: Particles | None = field(default=None, repr=False)
 
@@ -85,6 +87,7 @@ class ParticleHistory:
         if p is self._last and self._lengths:
             for parts in (self._x, self._y, self._theta, self._mass):
                 parts.append(parts[-1])
+            self._injected.append(np.zeros_like(self._injected[-1]))
             self._lengths.append(self._lengths[-1])
             return
         self._last = p
@@ -97,6 +100,8 @@ class ParticleHistory:
         self._y.append(p.y[idx].astype(np.float32))
         self._theta.append(p.theta[idx].astype(np.float32))
         self._mass.append(mass.astype(np.float32))
+        inj = pf.injected if pf.injected.shape[0] == n else np.zeros(n, dtype=np.bool_)
+        self._injected.append(inj[idx].copy())
         self._lengths.append(int(idx.shape[0]))
 
     @property
@@ -127,6 +132,13 @@ class ParticleHistory:
     def mass(self) -> F32:
         """Return float32 (sum(lengths),) relative mass (1 = uniform weight) of kept particles."""
         return self._cat(self._mass)
+
+    @property
+    def injected(self) -> NDArray[np.bool_]:
+        """Return bool (sum(lengths),): kept particles injected at random on their step."""
+        if not self._injected:
+            return np.zeros(0, dtype=np.bool_)
+        return np.concatenate(self._injected)
 
     def step(self, i: int) -> tuple[F32, F32, F32, F32]:
         """Return (x, y, theta, mass) of the particles kept at step ``i``."""

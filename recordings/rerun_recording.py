@@ -60,8 +60,13 @@ ENTITIES = (
     "metrics/spread_m",
     "metrics/scan_agreement",
     "metrics/compute_ms",
+    "metrics/injected",
+    "metrics/kept_hypotheses",
+    "metrics/w_slow",
+    "metrics/w_fast",
     "info",
 )
+INJECTED_COLOR = (255, 70, 0)
 
 CLASS_COLORS: dict[int, tuple[int, int, int]] = {
     HIT: (40, 200, 80),
@@ -128,6 +133,44 @@ def mass_colors(mass: F32 | F64) -> NDArray[np.uint8]:
     idx = np.clip(np.nan_to_num(v, nan=0.0), 0, len(_LUT) - 1).astype(np.uint8)
     out: NDArray[np.uint8] = _LUT[idx]
     return out
+
+
+def log_world_frame(rec: Any, entity: str = "world") -> None:
+    """Log a static y-flip on ``entity`` so map +y points up on screen (Rerun 2D is y-down).
+
+    A view shows it when its origin is above ``entity`` (origin "/", contents "/world/**").
+
+    Everything under ``entity`` stays in map coordinates (metres, x along the map file's row
+    index, y along its column index, headings counter-clockwise); only the view is flipped,
+    so the map reads like the course's figures instead of as a mirror image.
+    """
+    import rerun as rr
+
+    rec.log(entity, rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
+
+
+def world_bounds(grid: OccupancyGrid) -> Any:
+    """Return the 2D view bounds showing the whole map under ``log_world_frame``'s flip."""
+    import rerun.blueprint as rrb
+
+    w, h = grid.size_m
+    x0, y0 = grid.origin_x_m, grid.origin_y_m
+    return rrb.VisualBounds2D(x_range=[x0, x0 + w], y_range=[-(y0 + h), -y0])
+
+
+def log_map(rec: Any, entity: str, grid: OccupancyGrid) -> None:
+    """Log the map image at ``entity`` (static), scaled and shifted into map coordinates."""
+    import rerun as rr
+
+    rec.log(
+        entity,
+        rr.Transform3D(
+            translation=[grid.origin_x_m, grid.origin_y_m, 0.0],
+            scale=[grid.resolution_m, grid.resolution_m, 1.0],
+        ),
+        rr.Image(map_image(grid), color_model="L", draw_order=-20.0),
+        static=True,
+    )
 
 
 def map_image(grid: OccupancyGrid) -> NDArray[np.uint8]:
@@ -237,14 +280,10 @@ def make_blueprint(grid: OccupancyGrid) -> Any:
     """Return the layout: the map view on the left, the time series and the text on the right."""
     import rerun.blueprint as rrb
 
-    w, h = grid.size_m
-    x0, y0 = grid.origin_x_m, grid.origin_y_m
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Spatial2DView(
-                name="Map",
-                origin="/world",
-                visual_bounds=rrb.VisualBounds2D(x_range=[x0, x0 + w], y_range=[y0, y0 + h]),
+                name="Map", origin="/", contents="/world/**", visual_bounds=world_bounds(grid)
             ),
             rrb.Vertical(
                 rrb.TimeSeriesView(
@@ -257,9 +296,17 @@ def make_blueprint(grid: OccupancyGrid) -> Any:
                     contents=["/metrics/ess", "/metrics/n_particles"],
                 ),
                 rrb.TimeSeriesView(name="Position spread (m)", origin="/metrics/spread_m"),
+                rrb.TimeSeriesView(
+                    name="Augmented MCL: w_slow, w_fast (log, nats per beam)",
+                    contents=["/metrics/w_slow", "/metrics/w_fast"],
+                ),
+                rrb.TimeSeriesView(
+                    name="Injected particles and kept hypotheses",
+                    contents=["/metrics/injected", "/metrics/kept_hypotheses"],
+                ),
                 rrb.TimeSeriesView(name="Compute per step (ms)", origin="/metrics/compute_ms"),
                 rrb.TextDocumentView(name="Run", origin="/info"),
-                row_shares=[1, 1, 1, 1, 1.6],
+                row_shares=[1, 1, 1, 1, 1, 1, 1.6],
             ),
             column_shares=[3, 2],
         ),
@@ -333,15 +380,8 @@ def _log_all(
     times = _time_columns(result.t_ns, steps)
 
     # --- static: map, styles, annotation context --------------------------------------------
-    rec.log(
-        "world/map",
-        rr.Transform3D(
-            translation=[grid.origin_x_m, grid.origin_y_m, 0.0],
-            scale=[grid.resolution_m, grid.resolution_m, 1.0],
-        ),
-        rr.Image(map_image(grid), color_model="L", draw_order=-20.0),
-        static=True,
-    )
+    log_world_frame(rec)
+    log_map(rec, "world/map", grid)
     rec.log(
         "world/scan",
         rr.AnnotationContext(
@@ -387,6 +427,10 @@ def _log_all(
         "spread_m": ("position spread (m)", (60, 160, 240)),
         "scan_agreement": ("scan agreement", (40, 200, 80)),
         "compute_ms": ("compute (ms)", (200, 80, 200)),
+        "injected": ("injected particles", INJECTED_COLOR),
+        "kept_hypotheses": ("kept hypotheses", (150, 90, 220)),
+        "w_slow": ("log w_slow", (90, 90, 200)),
+        "w_fast": ("log w_fast", (240, 90, 90)),
     }
     for key, (name, color) in series.items():
         rec.log(
@@ -399,12 +443,12 @@ def _log_all(
         lengths = particles.lengths
         xy = np.stack([particles.x, particles.y], axis=1)
         n_points = int(xy.shape[0])
+        colors = mass_colors(particles.mass)
+        colors[particles.injected] = INJECTED_COLOR
         rec.send_columns(
             "world/particles",
             indexes=times,
-            columns=rr.Points2D.columns(positions=xy, colors=mass_colors(particles.mass)).partition(
-                lengths
-            ),
+            columns=rr.Points2D.columns(positions=xy, colors=colors).partition(lengths),
         )
 
     if s:
@@ -478,6 +522,12 @@ def _log_all(
             "scan_agreement": result.scan_agreement,
             "compute_ms": result.compute_ms,
         }
+        rs = result.recovery
+        if rs is not None:
+            metrics["injected"] = rs.n_injected.astype(np.float64)
+            metrics["kept_hypotheses"] = rs.n_kept.astype(np.float64)
+            metrics["w_slow"] = rs.log_w_slow
+            metrics["w_fast"] = rs.log_w_fast
         for key, values in metrics.items():
             ok = np.isfinite(values)
             if not ok.any():

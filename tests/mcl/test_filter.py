@@ -454,12 +454,13 @@ def test_same_seed_same_run_in_process(room_pm: PreparedMap) -> None:
 
 # Real-log smoke test ---------------------------------------------------------------------------
 
-SMOKE_SCANS = 150
+SMOKE_SCANS = 200
 SMOKE_SEED = 0
-# No reference pose: the logs have no ground truth, and which corridor log 1 starts in is not
-# settled (fast-committing runs mostly end at (59.4, 46.8), slowly committing ones with higher
-# scan agreement in the long corridor at y ~ 41 m). The smoke test checks convergence, that the
-# estimate stays in free space, and a floor on the scan agreement.
+# No reference pose: the logs have no ground truth. With hypothesis keeping the default filter
+# keeps the aliased corridor basins alive until the scans separate them, and on the whole log
+# settles on one trajectory for every seed (converged near scan 110-130; ending near
+# (39.9, 41.5)). The smoke test checks convergence with 25 scans to spare, that the estimate
+# stays in free space, and a floor on the scan agreement.
 SMOKE_MIN_AGREEMENT = 0.65
 TARGET_AGREEMENT = 0.8
 
@@ -476,7 +477,7 @@ def test_robotdata1_first_150_scans_converge(smoke_run: RunResult, robotdata1: W
     free = robotdata1.grid.free_mask(FilterConfig().init_max_occupancy)
     ix, iy = (np.floor(r.pose[-1, :2] / robotdata1.grid.resolution_m)).astype(int)
     assert len(r.pose) == SMOKE_SCANS and np.isfinite(r.pose).all()
-    assert 0 <= r.converged_index < 100, r.converged_index
+    assert 0 <= r.converged_index < SMOKE_SCANS - 25, r.converged_index
     assert not r.zero_likelihood.any()
     assert free[ix, iy], r.pose[-1]  # the estimate is in known free space
     median = float(np.nanmedian(r.scan_agreement[-50:]))

@@ -14,12 +14,17 @@ import sys
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[2]
-FORBIDDEN = ("rerun", "mcap", "mcap_ros2", "converters", "pipeline")
+FORBIDDEN = (
+    "rerun", "mcap", "mcap_ros2", "converters", "pipeline", "recordings", "matplotlib", "dask",
+    "distributed",
+)  # fmt: skip
 
+# Every module of the package, found by walking it (a new module is checked without edits).
 SCRIPT = """
-import json, sys
-import mcl, mcl.filter, mcl.localize, mcl.models, mcl.raycast
-import mcl.distance, mcl.estimate, mcl.motion, mcl.policy, mcl.resample, mcl.sensor, mcl.types
+import importlib, json, pkgutil, sys
+import mcl
+for info in pkgutil.walk_packages(mcl.__path__, "mcl."):
+    importlib.import_module(info.name)
 print(json.dumps(sorted(sys.modules)))
 """
 
@@ -32,6 +37,6 @@ def test_mcl_imports_no_io_or_app_layers() -> None:
         timeout=120, check=True,
     ).stdout  # fmt: skip
     modules = json.loads(out.strip().splitlines()[-1])
-    assert "mcl.localize" in modules
+    assert {"mcl.localize", "mcl.hypotheses", "mcl.calibrate", "mcl.simulate"} <= set(modules)
     bad = sorted(m for m in modules if m.split(".")[0] in FORBIDDEN)
     assert not bad, f"mcl imports {bad}"

@@ -165,6 +165,25 @@ def test_static_map_blueprint_and_text(run: Run) -> None:
     assert "# small" in text and "seed: 7" in text and "```toml" in text
 
 
+def test_world_is_flipped_so_map_y_points_up(run: Run) -> None:
+    # Rerun's 2D views are y-down; a static y-flip on /world shows the map un-mirrored.
+    (world,) = chunks_by_entity(run.path)["/world"]
+    assert world.is_static
+    scale = world.to_record_batch().column("Transform3D:scale").to_pylist()[0][0]
+    assert scale == pytest.approx([1.0, -1.0, 1.0])
+
+
+def test_recovery_series_are_recorded(run: Run) -> None:
+    chunks = chunks_by_entity(run.path)
+    for key in ("injected", "kept_hypotheses", "w_slow", "w_fast"):
+        assert f"/metrics/{key}" in chunks, key
+    rs = run.result.recovery
+    assert rs is not None
+    got = np.array(temporal_column(chunks["/metrics/injected"], "Scalars:scalars"), float)
+    assert got.size == len(run.scans)
+    np.testing.assert_array_equal(np.sort(got.ravel()), np.sort(rs.n_injected.astype(float)))
+
+
 def test_hit_share_is_the_filters_scan_agreement(run: Run) -> None:
     beams = classify_beams(
         run.scans, run.result.pose, run.grid, run.pm.agreement, run.cfg.agreement_tolerance_m,

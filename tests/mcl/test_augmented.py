@@ -1,0 +1,54 @@
+"""Augmented MCL's w_slow / w_fast bookkeeping and injection share (Thrun Table 8.3)."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from mcl.augmented import AugmentedParams, AugmentedState
+
+
+def test_averages_follow_the_textbook_recursion() -> None:
+    p = AugmentedParams(alpha_slow=0.01, alpha_fast=0.5)
+    s = AugmentedState().updated(math.log(0.2), p)
+    assert s.log_w_slow == pytest.approx(math.log(0.2)) and s.log_w_fast == s.log_w_slow
+    s = s.updated(math.log(0.1), p)
+    assert math.exp(s.log_w_slow or 0) == pytest.approx(0.2 + 0.01 * (0.1 - 0.2))
+    assert math.exp(s.log_w_fast or 0) == pytest.approx(0.2 + 0.5 * (0.1 - 0.2))
+
+
+def test_no_injection_while_the_fit_is_steady_or_improving() -> None:
+    p = AugmentedParams()
+    s = AugmentedState()
+    assert s.injection_share(p) == 0.0
+    for k in range(200):
+        s = s.updated(-1.5 + 0.001 * k, p)
+    assert s.injection_share(p) == 0.0
+
+
+def test_a_sudden_drop_injects_and_recovery_stops_it() -> None:
+    p = AugmentedParams(dead_zone=0.8, max_share=0.5)
+    s = AugmentedState()
+    for _ in range(300):
+        s = s.updated(-1.5, p)
+    for _ in range(10):
+        s = s.updated(-4.0, p)  # kidnapped: the scans fit far worse
+    share = s.injection_share(p)
+    assert 0.0 < share <= 0.5
+    ratio = math.exp((s.log_w_fast or 0) - (s.log_w_slow or 0))
+    assert share == pytest.approx(min(1 - ratio, 0.5))
+    for _ in range(100):
+        s = s.updated(-1.5, p)
+    assert s.injection_share(p) == 0.0
+
+
+def test_disabled_never_injects() -> None:
+    p = AugmentedParams(enabled=False)
+    s = AugmentedState(-1.0, -9.0)
+    assert s.injection_share(p) == 0.0
+
+
+def test_invalid_rates_are_rejected() -> None:
+    with pytest.raises(ValueError):
+        AugmentedParams(alpha_slow=0.2, alpha_fast=0.1)
