@@ -202,6 +202,13 @@ def main() -> None:
                   f"{math.sqrt(float(np.mean(allerr**2))):.4f} m")  # fmt: skip
     print(f"median time to converge (all runs, never = inf): {np.median(conv_all):.2f} s"
           "  (target <= 10 s)")  # fmt: skip
+    for label, group in (("without people", False), ("with people", True)):
+        g = [r for r in ok if r.spec.people == group and r.metrics.ate_rmse_m is not None]
+        if g:
+            a = [float(r.metrics.ate_rmse_m) for r in g if r.metrics.ate_rmse_m is not None]
+            med = [float(np.median(r.metrics.position_error_m[r.metrics.within])) for r in g]
+            print(f"  {label}: {len(g)} successful runs, ATE median {np.median(a):.4f} m "
+                  f"(max {max(a):.4f}), median position error {np.median(med):.4f} m")  # fmt: skip
     if args.kidnap:
         rec = [r.metrics.recovery_time_s for r in rows]
         within = [t for t in rec if t is not None and t <= args.recovery_limit]
