@@ -1,4 +1,4 @@
-"""Hypothesis keeping (Milstein et al. 2002): light clusters survive resampling, exactly weighted."""
+"""Keeping hypotheses (Milstein et al. 2002): light clusters survive, weighted exactly."""
 
 from __future__ import annotations
 
@@ -9,7 +9,9 @@ from mcl.hypotheses import HypothesisParams, cluster_log_weights, keep_hypothese
 from mcl.resample import RESAMPLERS
 
 
-def two_clusters(n_a: int = 900, n_b: int = 100, w_b: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+def two_clusters(
+    n_a: int = 900, n_b: int = 100, w_b: float = 1e-6
+) -> tuple[np.ndarray, np.ndarray]:
     """Return (log weights, labels): cluster 0 holds 1 - w_b of the mass, cluster 1 w_b."""
     labels = np.r_[np.zeros(n_a, np.int64), np.ones(n_b, np.int64)]
     w = np.r_[np.full(n_a, (1 - w_b) / n_a), np.full(n_b, w_b / n_b)]
