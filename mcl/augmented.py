@@ -33,7 +33,7 @@ class AugmentedParams:
 
     enabled: bool = True
     alpha_slow: float = 0.001
-    alpha_fast: float = 0.1
+    alpha_fast: float = 0.03
     dead_zone: float = 0.5
     max_share: float = 0.5
     pool_particles: int = 20_000

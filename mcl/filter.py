@@ -423,13 +423,14 @@ class ParticleFilter:
         injected = np.zeros(len(new), dtype=np.bool_)
         if n_inject > 0:
             r = init_uniform_free(self.free, n_inject, rng)
-            main_share = math.log(n_main / (n_main + n_inject))
+            # The mixture of Table 8.3: the random poses hold the injected share of the weight
+            # in total, however many represent it (a pool larger than N covers the map).
             new = Particles(
                 np.concatenate([new.x, r.x]),
                 np.concatenate([new.y, r.y]),
                 np.concatenate([new.theta, r.theta]),
                 np.concatenate(
-                    [new.log_w + main_share, np.full(n_inject, -math.log(n_main + n_inject))]
+                    [new.log_w + math.log1p(-share), np.full(n_inject, math.log(share / n_inject))]
                 ),
             )
             injected = np.concatenate([injected, np.ones(n_inject, dtype=np.bool_)])

@@ -33,8 +33,8 @@ class HypothesisParams:
     """
 
     enabled: bool = True
-    max_hypotheses: int = 32
-    min_particles: int = 50
+    max_hypotheses: int = 24
+    min_particles: int = 100
     max_deficit_nats: float = 1000.0
 
     def __post_init__(self) -> None:
