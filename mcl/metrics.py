@@ -279,8 +279,12 @@ class AgreementMetrics:
       ``last_fraction`` of the scans (as ``mcl run``'s verdict); ``localized``: that median is
       at least ``min_agreement`` (the TUM alone cannot say whether the filter converged).
     - ``share_agreeing``: share of evaluated scans with agreement >= ``min_agreement``.
-    - ``n_jumps``: scans where the estimate jumps more than ``jump_threshold_m`` against
-      odometry; ``max_jump_m``.
+    - ``n_jumps`` / ``max_jump_m``: over the same last share of the scans (less the stretch
+      from a kidnapping to the relocalization), the scans where the estimate moves more than
+      ``max_jump_allowed_m`` beyond what odometry explains, and the largest such move: a jump
+      means the estimate was lost (``mcl run``'s verdict counts them after convergence, which a
+      TUM file does not record).
+    - ``localized``: the tail median is at least ``min_agreement`` and there is no such jump.
     - ``relocalization_time_s``: after ``kidnap_t_s``, seconds until the first scan whose
       agreement and the median agreement over all later scans are both >= ``min_agreement``
       (None: not kidnapped, or never).
@@ -302,7 +306,7 @@ class AgreementMetrics:
     relocalization_time_s: float | None
     min_agreement: float
     last_fraction: float
-    jump_threshold_m: float
+    max_jump_allowed_m: float
 
 
 def _median(a: F64) -> float | None:
@@ -317,13 +321,13 @@ def agreement_metrics(
     *,
     min_agreement: float,
     last_fraction: float,
+    max_jump_m: float,
     kidnap_t_ns: int | None = None,
-    jump_threshold_m: float = 1.0,
 ) -> AgreementMetrics:
     """Return the summary of per-scan agreement (S,) and jumps (S,) at ``scan_t_ns`` (S,).
 
-    The tail median is over ``agreement[floor((1 - last_fraction) * S):]`` (finite values),
-    exactly as ``pipeline.run.localization_verdict`` takes it.
+    The tail is ``[floor((1 - last_fraction) * S), S)``, as ``pipeline.run.localization_verdict``
+    takes it; its median agreement is over the finite values.
     """
     t = np.asarray(scan_t_ns, dtype=np.int64)
     a = np.asarray(agreement, dtype=np.float64)
@@ -331,13 +335,16 @@ def agreement_metrics(
     s = a.shape[0]
     t0 = int(t[0]) if s else 0
     finite = np.isfinite(a)
-    tail = a[math.floor((1.0 - last_fraction) * s) :]
-    median_last = _median(tail)
+    start = math.floor((1.0 - last_fraction) * s)
+    median_last = _median(a[start:])
     relocalized: bool | None = None
     reloc: float | None = None
+    counted = np.zeros(s, dtype=bool)
+    counted[start:] = True
     if kidnap_t_ns is not None:
         k = int(np.searchsorted(t, int(kidnap_t_ns), side="left"))
         relocalized = False
+        counted[k:] = False
         after = a[k:]
         for i in range(after.shape[0]):
             if finite[k + i] and after[i] >= min_agreement:
@@ -345,8 +352,11 @@ def agreement_metrics(
                 if m is not None and m >= min_agreement:
                     relocalized = True
                     reloc = float(t[k + i] - int(kidnap_t_ns)) / 1e9
+                    counted[k + i + 1 :] = True
+                    counted[:start] = False
                     break
-    jf = j[np.isfinite(j)]
+    jf = j[counted & np.isfinite(j)]
+    n_jumps = int((jf > max_jump_m).sum())
     return AgreementMetrics(
         t_s=(t - t0).astype(np.float64) / 1e9,
         scan_agreement=a,
@@ -355,14 +365,14 @@ def agreement_metrics(
         n_evaluated=int(finite.sum()),
         scan_agreement_mean=float(a[finite].mean()) if finite.any() else None,
         scan_agreement_median_last=median_last,
-        localized=bool(median_last is not None and median_last >= min_agreement),
+        localized=bool(median_last is not None and median_last >= min_agreement and n_jumps == 0),
         share_agreeing=float((a[finite] >= min_agreement).mean()) if finite.any() else None,
-        n_jumps=int((jf > jump_threshold_m).sum()),
+        n_jumps=n_jumps,
         max_jump_m=float(jf.max()) if jf.size else 0.0,
         kidnap_t_s=None if kidnap_t_ns is None else (int(kidnap_t_ns) - t0) / 1e9,
         relocalized=relocalized,
         relocalization_time_s=reloc,
         min_agreement=float(min_agreement),
         last_fraction=float(last_fraction),
-        jump_threshold_m=float(jump_threshold_m),
+        max_jump_allowed_m=float(max_jump_m),
     )

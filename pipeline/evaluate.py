@@ -5,10 +5,11 @@
   (``mcl.metrics.truth_metrics``). The kidnap time comes from ``--kidnap-at`` or else from
   the truth file's ``# kidnap_at_s:`` comment, which ``mcl simulate --kidnap-at`` writes.
 - With ``--log LOG``: the scan agreement of the estimate on every scan of the log (the
-  filter's own truth-free signal, same tolerance and obstacle threshold as the run's config),
-  summarized as ``mcl run`` judges a run (median over the last 80% of the scans >= 0.85:
-  ``pipeline.run.LOCALIZED_MIN_AGREEMENT`` / ``LOCALIZED_LAST_FRACTION``), jumps of the
-  estimate against odometry, and relocalization after a kidnap time.
+  filter's own truth-free signal, same tolerance and obstacle threshold as the run's config)
+  and the estimate's jumps against odometry, judged as ``mcl run`` judges a run, with its
+  constants (``pipeline.run.LOCALIZED_*``): median agreement over the last 80% of the scans
+  >= 0.85 and no jump > 0.5 m there (a TUM file does not say when the filter converged), and
+  relocalization after a kidnap time.
 """
 
 from __future__ import annotations
@@ -120,7 +121,12 @@ def evaluate_log(
     )
     from mcl.raycast import prepare_ray_map
     from pipeline.config import load_config
-    from pipeline.run import LOCALIZED_LAST_FRACTION, LOCALIZED_MIN_AGREEMENT, load_input
+    from pipeline.run import (
+        LOCALIZED_LAST_FRACTION,
+        LOCALIZED_MAX_JUMP_M,
+        LOCALIZED_MIN_AGREEMENT,
+        load_input,
+    )
 
     est_t, est_pose = _read_estimate(estimate)
     cfg = load_config(config_path)
@@ -143,6 +149,7 @@ def evaluate_log(
     m = agreement_metrics(
         scans.t_ns, agreement, jumps,
         min_agreement=LOCALIZED_MIN_AGREEMENT, last_fraction=LOCALIZED_LAST_FRACTION,
+        max_jump_m=LOCALIZED_MAX_JUMP_M,
         kidnap_t_ns=None if kidnap_at_s is None else round(kidnap_at_s * 1e9),
     )  # fmt: skip
     return LogEvaluation(estimate, log, kidnap_at_s, float(cfg.agreement_tolerance_m), m)
@@ -278,15 +285,17 @@ def log_report(ev: LogEvaluation) -> str:
         (f"scan agreement median (last {m.last_fraction:.0%})", _f(m.scan_agreement_median_last)),
         (f"scans with agreement >= {m.min_agreement:g}", _f(m.share_agreeing, ".1%")),
         (
-            f"jumps > {m.jump_threshold_m:g} m against odometry",
-            f"{m.n_jumps} (max {m.max_jump_m:.2f} m)",
+            f"jumps > {m.max_jump_allowed_m:g} m (last {m.last_fraction:.0%})",
+            f"{m.n_jumps} (largest {m.max_jump_m:.2f} m)",
         ),
     ]
     if ev.kidnap_at_s is not None:
         rows.append(("kidnapped at", f"{ev.kidnap_at_s:.3f} s"))
         rows.append(("relocalized", "yes" if m.relocalized else "no"))
         rows.append(("relocalization time", _f(m.relocalization_time_s, ".2f", " s")))
-    rows.append((f"localized (median >= {m.min_agreement:g})", "yes" if m.localized else "no"))
+    rows.append(
+        (f"localized (median >= {m.min_agreement:g}, no jump)", "yes" if m.localized else "no")
+    )
     return "\n".join(_table(rows))
 
 
@@ -307,6 +316,7 @@ def log_json(ev: LogEvaluation) -> dict[str, Any]:
         "localized": m.localized,
         "n_jumps": m.n_jumps,
         "max_jump_m": m.max_jump_m,
+        "max_jump_allowed_m": m.max_jump_allowed_m,
         "kidnap_at_s": ev.kidnap_at_s,
         "relocalized": m.relocalized,
         "relocalization_time_s": _jf(m.relocalization_time_s),

@@ -101,7 +101,10 @@ def test_evaluate_table_and_kidnap_time_from_the_truth_file(tmp_path: Path) -> N
 def test_evaluate_on_the_log_agrees_with_the_run(tmp_path: Path) -> None:
     log = small_course_log(tmp_path / "small.log")
     cfg = tmp_path / "fast.toml"
-    cfg.write_text('[filter]\nsensor_model = "likelihood_field"\n[kld]\nenabled = false\n')
+    cfg.write_text(
+        '[filter]\nsensor_model = "likelihood_field"\n[kld]\nenabled = false\n'
+        "[augmented]\nenabled = false\n[hypotheses]\nenabled = false\n"
+    )
     est, summary = tmp_path / "e.tum", tmp_path / "s.json"
     result = runner.invoke(
         app, ["run", str(log), "--config", str(cfg), "--particles", "500", "--no-recording",
