@@ -1,7 +1,8 @@
 """Benchmark a whole filter run on robotdata1: total time and a per-part breakdown.
 
 Run from the repository root: ``.venv/bin/python benchmarks/bench_filter.py
-[--particles 10000] [--beam-step 1] [--seed 0] [--threads 2] [--scans 0] [--kld]``.
+[--particles 10000] [--beam-step 1] [--seed 0] [--threads 2] [--scans 0] [--kld]
+[--baseline REV]``.
 
 Setup: robotdata1 (713 scans) on the Wean map, default FilterConfig except ``n_particles``,
 ``beam_step`` (all 180 beams by default) and KLD-sampling (off by default so that the count
@@ -21,6 +22,10 @@ the sensor's ``log_likelihood`` (sensor, including z binning and tempering) and
 noise draws, weight normalization, ESS, policy, Particles bookkeeping and run_filter's own
 per-scan recording. The wrapped run repeats the timed run's computations exactly (same seed);
 a wrapper costs about a microsecond per call.
+
+``--baseline REV``: whole runs with the fused beam kernel of mcl/sensor.py at git revision
+REV (swapped into mcl.models) and with the current one, in turns, twice each: filter
+seconds, CPU seconds of all threads, and whether the trajectories are identical.
 """
 
 from __future__ import annotations
@@ -33,6 +38,7 @@ from collections import defaultdict
 from collections.abc import Callable, Iterator
 from typing import Any
 
+import _baseline
 import _common as C
 import numba
 import numpy as np
@@ -120,6 +126,7 @@ def main() -> None:
     ap.add_argument("--kld", action="store_true", help="keep KLD-sampling (adaptive count)")
     ap.add_argument("--log", default="robotdata1")
     ap.add_argument("--cache-dir", default=None, help="range-table cache (default: pipeline's)")
+    ap.add_argument("--baseline", default=None, help="git revision to compare with, in turns")
     C.add_layer_option(ap)
     args = ap.parse_args()
     C.set_layer(args.layer)
@@ -177,7 +184,34 @@ def main() -> None:
     rows.append(["total", len(scans), f"{total:.3f}", f"{total / len(scans) * 1e3:.2f}", "100.0"])
     print(f"# breakdown (wrapped run, same seed; identical trajectory: {same})")
     C.print_table(["part", "calls", "s", "ms/call", "%"], rows)
+    if args.baseline:
+        compare_with(args.baseline, scans, pm, cfg, args.seed, r)
     C.footer()
+
+
+def compare_with(
+    rev: str, scans: Any, pm: Any, cfg: FilterConfig, seed: int, ref: RunResult
+) -> None:
+    """Run the filter with REV's fused beam kernel and the current one in turns."""
+    import mcl.models as mcl_models
+
+    old = _baseline.module_at(rev, "mcl/sensor.py")
+    now = mcl_models.beam_loglik_range_table
+    rows = []
+    try:
+        for _ in range(2):
+            for name, kernel in ((rev, old.beam_loglik_range_table), ("now", now)):
+                mcl_models.beam_loglik_range_table = kernel
+                run_filter(scans.slice(0, 30), pm, cfg, seed)  # load / compile the kernel
+                c0 = time.process_time()
+                r = run_filter(scans, pm, cfg, seed)
+                cpu = time.process_time() - c0
+                same = r.pose.tobytes() == ref.pose.tobytes()
+                rows.append([name, f"{r.filter_seconds:.2f}", f"{cpu:.2f}", same])
+    finally:
+        mcl_models.beam_loglik_range_table = now
+    print(f"# whole runs in turns with {rev}'s fused beam kernel")
+    C.print_table(["sensor kernel", "filter s", "CPU s (all threads)", "same trajectory"], rows)
 
 
 if __name__ == "__main__":

@@ -1,9 +1,13 @@
 """Benchmark the ray casters on Wean Hall: throughput at 1 and 2 threads, agreement with exact.
 
-Run: ``.venv/bin/python benchmarks/bench_raycast.py [--poses 10000] [--repeats 3]``.
+Run: ``.venv/bin/python benchmarks/bench_raycast.py [--poses 10000] [--repeats 3]
+[--baseline REV]``.
 10,000 random free-space poses (uniform in free cells, uniform heading) x 180 beams at
 1 degree, max range 81.83 m. Times are the best of ``--repeats`` after a warm-up call
-(JIT compile excluded); the table build is timed after a small warm-up build.
+(JIT compile excluded); the table build is timed after a small warm-up build. With
+``--baseline REV`` the exact and table casters of mcl/raycast.py at git revision REV are timed
+in turns with the current ones on the same rays (the machine is shared: the ratio is what
+survives other load) and their outputs compared byte for byte.
 """
 
 from __future__ import annotations
@@ -14,10 +18,20 @@ import math
 import time
 from pathlib import Path
 
+import _baseline
+import _common as C
 import numba
 import numpy as np
 
-from mcl.raycast import CASTER_NAMES, build_range_table, make_caster, prepare_ray_map
+from mcl.raycast import (
+    CASTER_NAMES,
+    RangeTable,
+    RayMap,
+    build_range_table,
+    cast_table_many,
+    make_caster,
+    prepare_ray_map,
+)
 from mcl.types import OccupancyGrid
 
 REPO = Path(__file__).resolve().parents[1]
@@ -48,7 +62,11 @@ def main() -> None:
     ap.add_argument("--poses", type=int, default=10_000)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--n-angles", type=int, default=360)
+    ap.add_argument("--baseline", default=None, help="git revision to compare with, in turns")
+    C.add_layer_option(ap)
     args = ap.parse_args()
+    C.set_layer(args.layer)
+    C.header("ray casting on Wean: free-space poses x 180 beams")
 
     grid = read_wean()
     ray_map = prepare_ray_map(grid)
@@ -109,6 +127,44 @@ def main() -> None:
     print(f"range table: n_angles={args.n_angles}, build {builds}; "
           f"{table.nbytes / 1e6:.1f} MB (ranges_cm {table.ranges_cm.nbytes / 1e6:.1f} MB uint16, "
           f"cell_index {table.cell_index.nbytes / 1e6:.1f} MB int32)")  # fmt: skip
+    if args.baseline:
+        compare_with(args.baseline, ray_map, table, poses, beams, args.repeats, threads)
+    C.footer()
+
+
+def compare_with(
+    rev: str, ray_map: RayMap, table: RangeTable, poses: np.ndarray, beams: np.ndarray,
+    repeats: int, threads: list[int],
+) -> None:  # fmt: skip
+    """Time the exact and table casters at ``rev`` and now, in turns; check equal outputs."""
+    old = _baseline.module_at(rev, "mcl/raycast.py")
+    n_rays = poses.shape[0] * beams.shape[0]
+    targs = (table.cell_index, table.ranges_cm, table.n_angles, table.resolution_m,
+             table.origin_x_m, table.origin_y_m)  # fmt: skip
+    occ = (ray_map.occupied, ray_map.resolution_m, ray_map.origin_x_m, ray_map.origin_y_m)
+    exact_now = make_caster("exact", ray_map=ray_map)
+    pairs = {
+        "exact": (lambda: old.cast_exact_many(*occ, poses, beams, MAX_RANGE_M),
+                  lambda: exact_now.cast_many(poses, beams, MAX_RANGE_M)),
+        "table": (lambda: old.cast_table_many(*targs, poses, beams, MAX_RANGE_M),
+                  lambda: cast_table_many(*targs, poses, beams, MAX_RANGE_M)),
+    }  # fmt: skip
+    print(f"# in turns with {rev} (best of {repeats}; M rays per wall s best / median, and per "
+          "CPU s of all threads)")  # fmt: skip
+    rows = []
+    for name, (f_old, f_new) in pairs.items():
+        same = f_old().tobytes() == f_new().tobytes()
+        for t in threads:
+            numba.set_num_threads(t)
+            a, b = _baseline.interleaved([f_old, f_new], repeats)
+            m = n_rays / 1e6
+            rows.append([name, t, f"{m / a.best_s:.1f} / {m / a.median_s:.1f}",
+                         f"{m / b.best_s:.1f} / {m / b.median_s:.1f}",
+                         f"{m / a.best_cpu_s:.1f}", f"{m / b.best_cpu_s:.1f}",
+                         f"{a.median_s / b.median_s:.2f}x", same])  # fmt: skip
+        numba.set_num_threads(max(threads))
+    C.print_table(["caster", "threads", f"{rev} wall", "now wall", f"{rev} per CPU s",
+                   "now per CPU s", "speed-up (median)", "identical"], rows)  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -1,31 +1,79 @@
 """Benchmark the full sensor update on Wean Hall: particle-beam evaluations per second.
 
 Run from the repository root: ``.venv/bin/python benchmarks/bench_sensor.py
-[--n 10000 100000] [--threads 1 2] [--repeats 5] [--scan 200]``.
+[--n 10000 100000] [--threads 1 2] [--repeats 5] [--scan 200] [--baseline REV]``.
 
 One call of ``SensorModel.log_likelihood(particles, scan)`` as the filter makes it (all 180
 beams, ``beam_step=1``; weights, z bins, laser offset and tempering included) for N particles
 uniform over the free cells with uniform heading, on one robotdata1 scan. Models: the beam
 model on the range table (the default, fused lookup + tabulated log p), the likelihood field,
-and the beam model over the exact caster (expected ranges cast per call, in chunks). Each
+the likelihood field through its per-cell log p table (mcl.sensor.likelihood_field_table;
+what mcl.models does not use yet), and the beam model over the exact caster (expected
+ranges cast per call, in chunks). Each
 (model, N, threads) is the best of ``--repeats`` calls after one warm-up call (JIT compile or
 cache load excluded). Throughput = N x beams / time, in millions per second.
+
+``--baseline REV``: the fused beam kernel of mcl/sensor.py at git revision REV and the current
+one, timed in turns on the same inputs (the machine is shared: the ratio survives other load),
+outputs compared byte for byte; particles uniform over free space ("random", the global
+phase) and a converged-like cloud (0.2 m, 3 deg around one pose: few table rows, cached).
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+from typing import Any
 
+import _baseline
 import _common as C
 import numba
 import numpy as np
 
-from mcl.filter import FilterConfig, Scan
-from mcl.localize import geometry_of, make_sensor, prepare_map
-from mcl.sensor import BeamModelParams, LikelihoodFieldParams
+from mcl.filter import FilterConfig, Particles, Scan
+from mcl.localize import PreparedMap, geometry_of, make_sensor, prepare_map
+from mcl.sensor import (
+    BeamModelParams,
+    LikelihoodFieldParams,
+    ScanGeometry,
+    likelihood_field_loglik_table,
+    likelihood_field_off_map,
+    likelihood_field_table,
+)
 
 TARGET_M_PER_S = 150.0  # beam model on the range table, 2 threads
+
+
+class LikelihoodFieldTable:
+    """The likelihood field through its per-cell log p table (mcl.sensor), as a sensor model."""
+
+    def __init__(self, pm: PreparedMap, params: LikelihoodFieldParams, geometry: ScanGeometry):
+        a = pm.agreement
+        s = params.z_hit + params.z_rand
+        zh, zr = params.z_hit / s, params.z_rand / s
+        rmax = geometry.range_max_m
+        self.cells = likelihood_field_table(
+            a.dist_m, rmax, zh, zr, params.sigma_hit_m, params.max_distance_m
+        )
+        self.off_map = likelihood_field_off_map(
+            rmax, zh, zr, params.sigma_hit_m, params.max_distance_m
+        )
+        self.idx = np.arange(0, geometry.n_beams, params.beam_step)
+        self.beams = geometry.beam_angles_rad()[self.idx]
+        self.pm, self.params, self.rmax = pm, params, rmax
+        self.floor = float(np.log(zr / rmax)) - 1.0
+
+    def log_likelihood(self, p: Particles, scan: Scan) -> np.ndarray:
+        """Return tempered log p(scan | particle) (N,), off-free-space particles at the floor."""
+        a = self.pm.agreement
+        ll = likelihood_field_loglik_table(
+            p.x, p.y, p.theta, np.ascontiguousarray(scan.offset, dtype=np.float64), self.beams,
+            np.ascontiguousarray(scan.ranges_m[self.idx]), self.rmax, self.cells, self.off_map,
+            a.resolution_m, a.origin_x_m, a.origin_y_m,
+        )  # fmt: skip
+        ll[~self.pm.admissible.contains(p.x, p.y)] = self.floor * self.idx.shape[0]
+        out: np.ndarray = self.params.tempering * ll
+        return out
 
 
 def main() -> None:
@@ -38,6 +86,7 @@ def main() -> None:
     ap.add_argument("--exact-max-n", type=int, default=10_000,
                     help="skip the (slow) exact caster above this N")  # fmt: skip
     ap.add_argument("--cache-dir", default=None, help="range-table cache (default: pipeline's)")
+    ap.add_argument("--baseline", default=None, help="git revision to compare with, in turns")
     C.add_layer_option(ap)
     args = ap.parse_args()
     C.set_layer(args.layer)
@@ -52,11 +101,12 @@ def main() -> None:
     scan = Scan(
         data.scans.ranges_m[args.scan].astype(np.float64), data.scans.laser_offset[args.scan]
     )
-    models = {
+    models: dict[str, Any] = {
         "beam/table": make_sensor(pm, base, geometry),
         "likelihood_field": make_sensor(
             pm, dataclasses.replace(base, sensor_model="likelihood_field"), geometry
         ),
+        "likelihood_field/table": LikelihoodFieldTable(pm, lf, geometry),
         "beam/exact": make_sensor(pm, dataclasses.replace(base, ray_caster="exact"), geometry),
     }
     n_beams = len(range(0, geometry.n_beams, 1))
@@ -96,7 +146,50 @@ def main() -> None:
             ok = "meets" if rate >= TARGET_M_PER_S else "MISSES"
             print(f"# beam/table N={n:,} {t_max} threads: {rate:.0f} M/s {ok} the "
                   f"{TARGET_M_PER_S:.0f} M/s target")  # fmt: skip
+    if args.baseline:
+        compare_with(args.baseline, models["beam/table"], pm, scan, args.n, threads, args.repeats)
     C.footer()
+
+
+def compare_with(
+    rev: str, model: Any, pm: PreparedMap, scan: Scan, ns: list[int], threads: list[int],
+    repeats: int,
+) -> None:  # fmt: skip
+    """Time the fused beam kernel at ``rev`` and now in turns; check equal outputs."""
+    old = _baseline.module_at(rev, "mcl/sensor.py")
+    from mcl.sensor import beam_loglik_range_table
+
+    t = model.range_table
+    z_bins = model.table.z_bins(scan.ranges_m[model.beam_idx])
+    k = model.beam_idx.shape[0]
+    g = model.geometry
+    print(f"# fused beam kernel in turns with {rev}, {k} beams (M evals per wall s best / median,"
+          " and per CPU s of all threads)")  # fmt: skip
+    rows = []
+    for n in ns:
+        rand = C.random_free_particles(pm.free, n, seed=0)
+        rng = np.random.default_rng(1)
+        cloud = (rand.x[0] + 0.2 * rng.standard_normal(n), rand.y[0] + 0.2 * rng.standard_normal(n),
+                 rand.theta[0] + 0.05 * rng.standard_normal(n))  # fmt: skip
+        for kind, (x, y, th) in (("random", (rand.x, rand.y, rand.theta)), ("cloud", cloud)):
+            a = (x, y, th, np.ascontiguousarray(scan.offset, dtype=np.float64), g.angle_min_rad,
+                 g.angle_increment_rad, model.beam_idx, z_bins, t.cell_index, t.ranges_cm,
+                 t.n_angles, t.resolution_m, t.origin_x_m, t.origin_y_m, model.table.log_p,
+                 model.table.resolution_m, model.off_map_log_p, pm.admissible.mask)  # fmt: skip
+            f_old = lambda a=a: old.beam_loglik_range_table(*a)  # noqa: E731
+            f_new = lambda a=a: beam_loglik_range_table(*a)  # noqa: E731
+            same = f_old().tobytes() == f_new().tobytes()
+            for thr in threads:
+                numba.set_num_threads(thr)
+                o, w = _baseline.interleaved([f_old, f_new], repeats)
+                m = n * k / 1e6
+                rows.append([kind, f"{n:,}", thr, f"{m / o.best_s:.0f} / {m / o.median_s:.0f}",
+                             f"{m / w.best_s:.0f} / {m / w.median_s:.0f}",
+                             f"{m / o.best_cpu_s:.0f}", f"{m / w.best_cpu_s:.0f}",
+                             f"{o.median_s / w.median_s:.2f}x", same])  # fmt: skip
+    numba.set_num_threads(max(threads))
+    C.print_table(["particles", "N", "threads", f"{rev} wall", "now wall", f"{rev} per CPU s",
+                   "now per CPU s", "speed-up (median)", "identical"], rows)  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -39,7 +39,10 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numba import njit, prange
+from llvmlite import ir  # type: ignore[import-untyped]
+from numba import njit, prange, types
+from numba.core import cgutils
+from numba.extending import intrinsic
 from numpy.typing import NDArray
 
 from mcl.distance import distance_transform_m
@@ -61,6 +64,8 @@ __all__ = [
     "cast_marching_many",
     "cast_table_many",
     "make_caster",
+    "prefetch",
+    "prefetch_bins",
     "prepare_distance_map",
     "prepare_ray_map",
     "table_range_m",
@@ -70,6 +75,30 @@ __all__ = [
 _FM = {"nsz", "arcp", "contract"}
 _BIG = 1.0e30  # "never" in parametric distance (cells); finite so that fastmath stays safe.
 _TWO_PI = 2.0 * math.pi
+
+
+@intrinsic
+def prefetch(typingctx, arr, idx):  # type: ignore[no-untyped-def]
+    """Hint the CPU to fetch the cache line of 1D ``arr[idx]`` (``llvm.prefetch``; no effect on
+    results). ``idx`` must be in range; used to hide the latency of random table rows."""
+    if not isinstance(arr, types.Array) or arr.ndim != 1 or not isinstance(idx, types.Integer):
+        return None
+
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        aty = signature.args[0]
+        ary = context.make_array(aty)(context, builder, args[0])
+        ptr = cgutils.get_item_pointer(  # type: ignore[no-untyped-call]
+            context, builder, aty, ary, [args[1]], wraparound=False
+        )
+        i32 = ir.IntType(32)
+        fnty = ir.FunctionType(ir.VoidType(), [ptr.type, i32, i32, i32])
+        fn = cgutils.get_or_insert_function(  # type: ignore[no-untyped-call]
+            builder.module, fnty, "llvm.prefetch.p0"
+        )
+        builder.call(fn, [ptr, i32(0), i32(3), i32(1)])  # read, high locality, data cache
+        return context.get_dummy_value()
+
+    return types.void(arr, idx), codegen
 
 
 # --------------------------------------------------------------------------------------------
@@ -258,14 +287,109 @@ def cast_exact(  # type: ignore[no-untyped-def]
     )  # fmt: skip
 
 
+@njit(cache=True, fastmath=_FM, inline="always")
+def _exact_fan(both, nx, ny, fx, fy, ix, iy, dxs, dys, max_t, ints, flts, out):  # type: ignore[no-untyped-def]
+    """Write into ``out`` (K,) the parametric distance (cells) to the first occupied cell along
+    each unit direction (dxs, dys) (K,) from (fx, fy) in the free in-map cell (ix, iy); -1.0
+    where there is none before max_t. The traversal of :func:`_exact_cells`, bit for bit.
+
+    ``both`` is the C-order (nx*ny,) map followed by its transpose, so that v is always the
+    contiguous axis (an offset, not a choice of array: no reference counting per ray);
+    ``ints`` int64 (6, K) and ``flts`` float64 (4, K) are scratch. Two passes: every ray's
+    setup first (independent, branch-free work the CPU overlaps: the divisions and roundings
+    are off the traversal's critical path), then the traversals, each of which ends in one
+    unpredictable loop exit.
+    """
+    k_rays = dxs.shape[0]
+    for r in range(k_rays):
+        dx = dxs[r]
+        dy = dys[r]
+        major = abs(dx) >= abs(dy)  # u = x
+        fu = fx if major else fy
+        fv = fy if major else fx
+        du = dx if major else dy
+        dv = dy if major else dx
+        iu = ix if major else iy
+        nu = nx if major else ny
+        adu = abs(du)
+        m = dv / adu
+        pos = du > 0.0
+        e = (iu + 1 - fu) if pos else (fu - iu)
+        n_cols = (nu - 1 - iu) if pos else iu
+        v = fv + e * m
+        n_range = math.ceil(max_t * adu - e + 1.0) - 1
+        ints[0, r] = 1 if major else 0
+        ints[1, r] = 1 if pos else -1
+        ints[2, r] = math.floor(v)
+        ints[3, r] = n_range if n_range < n_cols else n_cols
+        ints[4, r] = round(v * _FRAC_ONE)
+        ints[5, r] = round(m * _FRAC_ONE)
+        flts[0, r] = fv
+        flts[1, r] = dv
+        flts[2, r] = e
+        flts[3, r] = adu
+    for r in range(k_rays):
+        major = ints[0, r] != 0
+        off = 0 if major else nx * ny
+        iu = ix if major else iy
+        iv = iy if major else ix
+        nv = ny if major else nx
+        nv_u = np.uint64(nv)
+        ivb = ints[2, r]
+        fv = flts[0, r]
+        dv = flts[1, r]
+        t = -1.0
+        # First column: the ray may cross a v-edge before the u-edge, into (iu, ivb) (the
+        # start cell itself, free, when it does not: so read it unconditionally).
+        if np.uint64(ivb) >= nv_u:
+            out[r] = t
+            continue
+        if both[np.uint64(off + iu * nv + ivb)] != 0:
+            tc = ((ivb if ivb > iv else iv) - fv) / dv
+            out[r] = tc if tc < max_t else t
+            continue
+        n_cols = ints[3, r]
+        vq = ints[4, r]
+        mq = ints[5, r]
+        base = off + iu * nv
+        step = ints[1, r] * nv
+        iva = ivb
+        k = 0
+        while k < n_cols:
+            base += step
+            vq += mq
+            ivb = vq >> _FRAC_BITS
+            va = both[np.uint64(base + iva)]
+            if np.uint64(ivb) >= nv_u:  # leaves the map through a v side after cell A
+                if va != 0:
+                    t = (flts[2, r] + k) / flts[3, r]
+                break
+            vb = both[np.uint64(base + ivb)]
+            if (va | vb) != 0:
+                if va != 0:  # cell A, entered across the u-edge
+                    t = (flts[2, r] + k) / flts[3, r]
+                else:
+                    tc = ((ivb if ivb > iva else iva) - fv) / dv
+                    t = tc if tc < max_t else -1.0
+                break
+            iva = ivb
+            k += 1
+        out[r] = t
+
+
+_FAN_CHUNK = 16  # poses (cells) per task of the parallel exact kernels: scratch per task
+
+
 @njit(cache=True, fastmath=_FM, parallel=True)
 def cast_exact_many(  # type: ignore[no-untyped-def]
     occupied, resolution_m, origin_x_m, origin_y_m, poses, beam_angles_rad, max_range_m
 ):
     """Return float32 (N, B) exact ranges for (N, 3) poses, (B,) beams (Amanatides & Woo 1987)."""
     nx, ny = occupied.shape
-    flat = occupied.reshape(nx * ny)
-    flat_t = np.ascontiguousarray(occupied.T).reshape(nx * ny)
+    both = np.concatenate(
+        (occupied.reshape(nx * ny), np.ascontiguousarray(occupied.T).reshape(nx * ny))
+    )
+    flat = both[: nx * ny]
     n = poses.shape[0]
     nb = beam_angles_rad.shape[0]
     out = np.empty((n, nb), dtype=np.float32)
@@ -274,32 +398,37 @@ def cast_exact_many(  # type: ignore[no-untyped-def]
     inv_res = 1.0 / resolution_m
     max_t = max_range_m * inv_res
     cap = np.float32(max_range_m)
-    for i in prange(n):
-        x = poses[i, 0]
-        y = poses[i, 1]
-        ct = math.cos(poses[i, 2])
-        st = math.sin(poses[i, 2])
-        fx = (x - origin_x_m) * inv_res
-        fy = (y - origin_y_m) * inv_res
-        ix = math.floor(fx)
-        iy = math.floor(fy)
-        if ix < 0 or ix >= nx or iy < 0 or iy >= ny:
+    for c in prange((n + _FAN_CHUNK - 1) // _FAN_CHUNK):
+        dxs = np.empty(nb)
+        dys = np.empty(nb)
+        ints = np.empty((6, nb), dtype=np.int64)
+        flts = np.empty((4, nb))
+        ts = np.empty(nb)
+        for i in range(c * _FAN_CHUNK, min(n, (c + 1) * _FAN_CHUNK)):
+            x = poses[i, 0]
+            y = poses[i, 1]
+            ct = math.cos(poses[i, 2])
+            st = math.sin(poses[i, 2])
+            fx = (x - origin_x_m) * inv_res
+            fy = (y - origin_y_m) * inv_res
+            ix = math.floor(fx)
+            iy = math.floor(fy)
             for b in range(nb):
-                dx = ct * cb[b] - st * sb[b]
-                dy = st * cb[b] + ct * sb[b]
-                out[i, b] = _exact_outside(
-                    flat, nx, ny, inv_res, resolution_m, origin_x_m, origin_y_m,
-                    x, y, dx, dy, max_range_m,
-                )  # fmt: skip
-        elif flat[ix * ny + iy] != 0:
-            for b in range(nb):
-                out[i, b] = 0.0
-        else:
-            for b in range(nb):
-                dx = ct * cb[b] - st * sb[b]
-                dy = st * cb[b] + ct * sb[b]
-                t = _exact_cells(flat, flat_t, nx, ny, fx, fy, ix, iy, dx, dy, max_t)
-                out[i, b] = t * resolution_m if t >= 0.0 else cap
+                dxs[b] = ct * cb[b] - st * sb[b]
+                dys[b] = st * cb[b] + ct * sb[b]
+            if ix < 0 or ix >= nx or iy < 0 or iy >= ny:
+                for b in range(nb):
+                    out[i, b] = _exact_outside(
+                        flat, nx, ny, inv_res, resolution_m, origin_x_m, origin_y_m,
+                        x, y, dxs[b], dys[b], max_range_m,
+                    )  # fmt: skip
+            elif flat[ix * ny + iy] != 0:
+                for b in range(nb):
+                    out[i, b] = 0.0
+            else:
+                _exact_fan(both, nx, ny, fx, fy, ix, iy, dxs, dys, max_t, ints, flts, ts)
+                for b in range(nb):
+                    out[i, b] = ts[b] * resolution_m if ts[b] >= 0.0 else cap
     return out
 
 
@@ -501,10 +630,15 @@ class RangeTable:
 
 @njit(cache=True, fastmath=_FM, parallel=True)
 def _build_table_kernel(occupied, resolution_m, ox, oy, cells_x, cells_y, n_angles, max_range_m):  # type: ignore[no-untyped-def]
-    """Return uint16 (n_free, n_angles) exact cm from cell centres (Amanatides & Woo 1987)."""
+    """Return uint16 (n_free, n_angles) exact cm from cell centres (Amanatides & Woo 1987).
+
+    The listed cells must be free cells of the map (build_range_table passes such cells).
+    """
     nx, ny = occupied.shape
-    flat = occupied.reshape(nx * ny)
-    flat_t = np.ascontiguousarray(occupied.T).reshape(nx * ny)
+    both = np.concatenate(
+        (occupied.reshape(nx * ny), np.ascontiguousarray(occupied.T).reshape(nx * ny))
+    )
+    flat = both[: nx * ny]
     n = cells_x.shape[0]
     out = np.empty((n, n_angles), dtype=np.uint16)
     step = 2.0 * math.pi / n_angles
@@ -514,14 +648,30 @@ def _build_table_kernel(occupied, resolution_m, ox, oy, cells_x, cells_y, n_angl
         ca[a] = math.cos(a * step)
         sa[a] = math.sin(a * step)
     inv_res = 1.0 / resolution_m
-    for i in prange(n):
-        x = ox + (cells_x[i] + 0.5) * resolution_m
-        y = oy + (cells_y[i] + 0.5) * resolution_m
-        for a in range(n_angles):
-            r = _exact_dir(
-                flat, flat_t, nx, ny, inv_res, resolution_m, ox, oy, x, y, ca[a], sa[a], max_range_m
-            )
-            out[i, a] = np.uint16(int(r * 100.0 + 0.5))
+    max_t = max_range_m * inv_res
+    for c in prange((n + _FAN_CHUNK - 1) // _FAN_CHUNK):
+        ints = np.empty((6, n_angles), dtype=np.int64)
+        flts = np.empty((4, n_angles))
+        ts = np.empty(n_angles)
+        for i in range(c * _FAN_CHUNK, min(n, (c + 1) * _FAN_CHUNK)):
+            ix = cells_x[i]
+            iy = cells_y[i]
+            x = ox + (ix + 0.5) * resolution_m
+            y = oy + (iy + 0.5) * resolution_m
+            fx = (x - ox) * inv_res
+            fy = (y - oy) * inv_res
+            if math.floor(fx) != ix or math.floor(fy) != iy or flat[ix * ny + iy] != 0:
+                for a in range(n_angles):  # not a free cell centre: the scalar path
+                    r = _exact_dir(
+                        flat, both[nx * ny :], nx, ny, inv_res, resolution_m, ox, oy, x, y,
+                        ca[a], sa[a], max_range_m,
+                    )  # fmt: skip
+                    out[i, a] = np.uint16(int(r * 100.0 + 0.5))
+                continue
+            _exact_fan(both, nx, ny, fx, fy, ix, iy, ca, sa, max_t, ints, flts, ts)
+            for a in range(n_angles):
+                r = ts[a] * resolution_m if ts[a] >= 0.0 else max_range_m
+                out[i, a] = np.uint16(int(r * 100.0 + 0.5))
     return out
 
 
@@ -571,12 +721,28 @@ def table_range_m(  # type: ignore[no-untyped-def]
     return ranges_cm[row, a] * 0.01
 
 
+_PREFETCH_AHEAD = 2  # poses: fetch a later pose's table row while reading this one's
+
+
+@njit(cache=True, fastmath=_FM, inline="always")
+def prefetch_bins(flat, base, first, span, n_angles):  # type: ignore[no-untyped-def]
+    """Prefetch ``flat[base + (first + m) % n_angles]`` for m in [0, span] (uint16, 64 B lines)."""
+    for m in range(0, span + 32, 32):
+        a = first + (m if m < span else span)
+        prefetch(flat, base + (a - n_angles if a >= n_angles else a))  # type: ignore[call-arg]
+
+
 @njit(cache=True, fastmath=_FM, parallel=True)
 def cast_table_many(  # type: ignore[no-untyped-def]
     cell_index, ranges_cm, n_angles, resolution_m, origin_x_m, origin_y_m,
     poses, beam_angles_rad, max_range_m,
 ):  # fmt: skip
-    """Return float32 (N, B) tabled ranges for (N, 3) poses; 0.0 for poses whose cell has no row."""
+    """Return float32 (N, B) tabled ranges for (N, 3) poses; 0.0 for poses whose cell has no row.
+
+    Two passes: each pose's row first, then the lookups, prefetching a later pose's bins
+    (random rows of a large table otherwise stall on memory). With every |beam| < 2 pi the
+    bin wraps are branch-free selects (the loop vectorizes); else a modulo per beam.
+    """
     nx, ny = cell_index.shape
     n = poses.shape[0]
     nb = beam_angles_rad.shape[0]
@@ -585,32 +751,54 @@ def cast_table_many(  # type: ignore[no-untyped-def]
     beam_bins = beam_angles_rad * per_rad  # fractional bins relative to the pose
     inv_res = 1.0 / resolution_m
     cap = np.float32(max_range_m)
+    flat = ranges_cm.reshape(ranges_cm.size)
+    small = True  # every beam within one turn: bins need at most one wrap down, two up
+    lo = 0.0
+    hi = 0.0
+    for b in range(nb):
+        small = small and -n_angles < beam_bins[b] < n_angles
+        lo = min(lo, beam_bins[b]) if b > 0 else beam_bins[b]
+        hi = max(hi, beam_bins[b]) if b > 0 else beam_bins[b]
+    span = min(int(hi - lo) + 2, n_angles - 1) if small else n_angles - 1
+    first_off = int(math.floor(lo)) if small else 0
+    rows = np.empty(n, dtype=np.int64)
+    pose_bin = np.empty(n)
     for i in prange(n):
         ix = math.floor((poses[i, 0] - origin_x_m) * inv_res)
         iy = math.floor((poses[i, 1] - origin_y_m) * inv_res)
         row = -1
         if 0 <= ix < nx and 0 <= iy < ny:
             row = cell_index[ix, iy]
+        rows[i] = row
+        # Pose angle in bins, reduced to [0, n_angles) (up to rounding at the ends).
+        th = poses[i, 2] * per_rad
+        pose_bin[i] = th - math.floor(th / n_angles) * n_angles
+    for i in prange(n):
+        ahead = i + _PREFETCH_AHEAD
+        if ahead < n and rows[ahead] >= 0:
+            f = int(pose_bin[ahead]) + first_off
+            f = f + n_angles if f < 0 else f
+            prefetch_bins(flat, rows[ahead] * n_angles, f % n_angles, span, n_angles)
+        row = rows[i]
         if row < 0:
             for b in range(nb):
                 out[i, b] = 0.0
             continue
-        # Pose angle in bins, reduced to [0, n_angles); beam offsets then need one wrap each
-        # way as long as |beam| < 2*pi (the general case falls back to a modulo).
-        th = poses[i, 2] * per_rad
-        th -= math.floor(th / n_angles) * n_angles
-        for b in range(nb):
-            a = math.floor(th + beam_bins[b] + 0.5)
-            if a >= n_angles:
-                a -= n_angles
-                if a >= n_angles:
-                    a %= n_angles
-            elif a < 0:
-                a += n_angles
-                if a < 0:
-                    a %= n_angles
-            r = np.float32(ranges_cm[row, a]) * np.float32(0.01)
-            out[i, b] = r if r < cap else cap
+        base = row * n_angles
+        th = pose_bin[i]
+        if small:
+            for b in range(nb):
+                a = math.floor(th + beam_bins[b] + 0.5)  # in [-n_angles, 2 n_angles]
+                a = a + n_angles if a < 0 else a
+                a = a - n_angles if a >= n_angles else a
+                a = a - n_angles if a >= n_angles else a
+                r = np.float32(flat[base + a]) * np.float32(0.01)
+                out[i, b] = r if r < cap else cap
+        else:
+            for b in range(nb):
+                a = math.floor(th + beam_bins[b] + 0.5) % n_angles
+                r = np.float32(flat[base + a]) * np.float32(0.01)
+                out[i, b] = r if r < cap else cap
     return out
 
 

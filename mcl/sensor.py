@@ -15,6 +15,7 @@ from typing import Protocol
 import numpy as np
 from numba import njit, prange
 
+from mcl.raycast import prefetch_bins
 from mcl.types import F32, F64
 
 
@@ -203,6 +204,30 @@ def laser_pose(x: float, y: float, theta: float, offset: F64) -> tuple[float, fl
     return (x + c * offset[0] - s * offset[1], y + s * offset[0] + c * offset[1], theta + offset[2])
 
 
+_PREFETCH_AHEAD = 2  # particles: fetch a later particle's table row while scoring this one
+_CHUNK = 16  # particles per parallel task of the fused beam kernel
+
+
+@njit(cache=True)
+def _z_bin_of_cm(inv_q_cm: np.float32, max_bin: int) -> np.ndarray:
+    """Return int32 (L + 1,) z* bins of ranges 0..L cm; every range >= L cm is in bin ``max_bin``.
+
+    Entry c is ``min(int(c * inv_q_cm + 0.5), max_bin)`` in the same float arithmetic as a
+    direct conversion (bit-identical bins); L is the first range in the last bin, so the table
+    stays small (8 k entries at 4 cm bins and 82 m) whatever the dtype's range.
+    """
+    out = np.empty(65536, dtype=np.int32)
+    n = 65536
+    for c in range(65536):
+        zb = int(np.uint16(c) * inv_q_cm + 0.5)  # uint16 * float32: the old kernel's arithmetic
+        if zb >= max_bin:
+            out[c] = max_bin
+            n = c + 1
+            break
+        out[c] = zb
+    return out[:n]
+
+
 @njit(cache=True, parallel=True)  # no fastmath: reassociated sums differed fresh vs cached
 def beam_loglik_range_table(
     x: F64,
@@ -231,6 +256,13 @@ def beam_loglik_range_table(
     laser sits outside free space scores ``off_map_log_p`` per beam. Fused ray lookup + tabulated
     beam model (Thrun Table 6.1), one pass per particle. A particle whose own cell is not
     ``admissible`` (uint8 (nx, ny), same grid) scores ``off_map_log_p`` per beam as well.
+
+    Speed without changing a bit of the result: the table row of every particle is found
+    first, so that the scoring pass can prefetch a later particle's row (random rows of a
+    large table otherwise stall on memory); each particle's angle bins are computed in one
+    branch-free (vectorized) pass before its lookups; cm -> z* bin is a small lookup table.
+    The per-particle sum runs over beams in order in float32, as before (no fastmath:
+    reassociated sums compiled differently fresh and cached).
     """
     n = x.shape[0]
     k = beam_idx.shape[0]
@@ -239,41 +271,63 @@ def beam_loglik_range_table(
     out = np.empty(n)
     bin_per_rad = n_angles / (2.0 * math.pi)
     inv_q_cm = np.float32(1.0 / (table_resolution_m * 100.0))
-    max_bin = log_p.shape[1] - 2
-    # Beam offsets from the first beam in (fractional) bins, each in [0, n_angles).
+    n_cols = log_p.shape[1]
+    zb_of_cm = _z_bin_of_cm(inv_q_cm, n_cols - 2)
+    last_cm = zb_of_cm.shape[0] - 1
+    # Beam offsets from the first beam in (fractional) bins, each in [0, n_angles), and the
+    # start of each beam's z-bin row in the flat log_p.
     beam_bins = np.empty(k)
+    row_start = np.empty(k, dtype=np.int64)
     for j in range(k):
         beam_bins[j] = (beam_idx[j] * angle_increment_rad * bin_per_rad) % n_angles
+        row_start[j] = z_bins[j] * n_cols
+    lo = beam_bins.min() if k > 0 else 0.0
+    span = min(int(beam_bins.max() - lo) + 2, n_angles - 1) if k > 0 else 0
+    lp = log_p.reshape(log_p.size)
+    flat = ranges_cm.reshape(ranges_cm.size)
+    # Pass 1: each particle's table row (-1: scores the floor) and first beam's angle in bins.
+    rows = np.empty(n, dtype=np.int64)
+    first_bin = np.empty(n)
     for i in prange(n):
+        rows[i] = -1
+        first_bin[i] = 0.0
         rx = int(math.floor((x[i] - origin_x_m) / resolution_m))
         ry = int(math.floor((y[i] - origin_y_m) / resolution_m))
         if not (0 <= rx < nx and 0 <= ry < ny and admissible[rx, ry]):
-            out[i] = off_map_log_p * k
             continue
         lx, ly, lt = laser_pose(x[i], y[i], theta[i], offset)
         ix = int(math.floor((lx - origin_x_m) / resolution_m))
         iy = int(math.floor((ly - origin_y_m) / resolution_m))
-        row = -1
         if 0 <= ix < nx and 0 <= iy < ny:
-            row = cell_index[ix, iy]
-        if row < 0:
-            out[i] = off_map_log_p * k
-            continue
-        # First beam's angle in bins, reduced to [0, n_angles) so that int() is floor below.
+            rows[i] = cell_index[ix, iy]
+        # Reduced to [0, n_angles) so that int() is floor below.
         a0 = (lt + angle_min_rad) * bin_per_rad
-        a0 -= math.floor(a0 / n_angles) * n_angles
-        s = np.float32(0.0)
-        for j in range(k):
-            a = int(a0 + beam_bins[j] + 0.5)
-            if a >= n_angles:
-                a -= n_angles
-                if a >= n_angles:
-                    a -= n_angles
-            zb = int(ranges_cm[row, a] * inv_q_cm + 0.5)
-            if zb > max_bin:
-                zb = max_bin
-            s += log_p[z_bins[j], zb]
-        out[i] = s
+        first_bin[i] = a0 - math.floor(a0 / n_angles) * n_angles
+    # Pass 2: score, a few particles per task (scratch per task). Per particle: its bins and
+    # flat table positions first (independent, branch-free: vectorized), then the lookups.
+    for c in prange((n + _CHUNK - 1) // _CHUNK):
+        pos = np.empty(k, dtype=np.int64)
+        for i in range(c * _CHUNK, min(n, (c + 1) * _CHUNK)):
+            ahead = i + _PREFETCH_AHEAD
+            if ahead < n and rows[ahead] >= 0:
+                f = int(first_bin[ahead] + lo) % n_angles
+                prefetch_bins(flat, rows[ahead] * n_angles, f, span, n_angles)
+            row = rows[i]
+            if row < 0:
+                out[i] = off_map_log_p * k
+                continue
+            base = row * n_angles
+            a0 = first_bin[i]
+            for j in range(k):
+                a = int(a0 + beam_bins[j] + 0.5)  # in [0, 2 n_angles]
+                a = a - n_angles if a >= n_angles else a
+                a = a - n_angles if a >= n_angles else a
+                pos[j] = base + a
+            s = np.float32(0.0)
+            for j in range(k):
+                cm = flat[pos[j]]
+                s += lp[row_start[j] + zb_of_cm[cm if cm < last_cm else last_cm]]
+            out[i] = s
     return out
 
 
@@ -343,6 +397,111 @@ def likelihood_field_loglik(
                 d = min(dist_m[ix, iy], max_distance_m)
             s += math.log(norm * math.exp(-d * d * inv2s2) + floor)
         out[i] = s
+    return out
+
+
+@njit(cache=True, parallel=True)
+def likelihood_field_table(
+    dist_m: F64,
+    range_max_m: float,
+    z_hit: float,
+    z_rand: float,
+    sigma_hit_m: float,
+    max_distance_m: float,
+) -> F64:
+    """Return float64 (nx, ny) per-cell log(z_hit N(d; 0, sigma) + z_rand / z_max), Thrun Table 6.3.
+
+    d = min(dist_m[cell], max_distance_m), the cell's distance (m) to the nearest obstacle, as
+    in :func:`likelihood_field_loglik` (same float64 arithmetic, so the same per-beam terms):
+    the end-point model then costs one lookup per beam. Build once per map and parameters.
+    """
+    nx = dist_m.shape[0]
+    ny = dist_m.shape[1]
+    norm = z_hit / (sigma_hit_m * math.sqrt(2.0 * math.pi))
+    floor = z_rand / range_max_m
+    inv2s2 = 0.5 / (sigma_hit_m * sigma_hit_m)
+    out = np.empty((nx, ny))
+    for ix in prange(nx):
+        for iy in range(ny):
+            d = min(dist_m[ix, iy], max_distance_m)
+            out[ix, iy] = math.log(norm * math.exp(-d * d * inv2s2) + floor)
+    return out
+
+
+@njit(cache=True)
+def likelihood_field_off_map(
+    range_max_m: float, z_hit: float, z_rand: float, sigma_hit_m: float, max_distance_m: float
+) -> float:
+    """Return the log-likelihood term of an end point off the map (d = max_distance_m)."""
+    norm = z_hit / (sigma_hit_m * math.sqrt(2.0 * math.pi))
+    inv2s2 = 0.5 / (sigma_hit_m * sigma_hit_m)
+    d = max_distance_m
+    return math.log(norm * math.exp(-d * d * inv2s2) + z_rand / range_max_m)
+
+
+@njit(cache=True, parallel=True)
+def likelihood_field_loglik_table(
+    x: F64,
+    y: F64,
+    theta: F64,
+    offset: F64,
+    beam_angles_rad: F64,
+    ranges_m: F64,
+    range_max_m: float,
+    log_p_cell: F64,
+    off_map_log_p: float,
+    resolution_m: float,
+    origin_x_m: float,
+    origin_y_m: float,
+) -> F64:
+    """Return the sum over beams of the end points' log p (Thrun Table 6.3) for N particles.
+
+    ``log_p_cell`` is :func:`likelihood_field_table` (nx, ny); an end point off the map
+    scores ``off_map_log_p`` (:func:`likelihood_field_off_map`); max-range readings are
+    skipped. The same model as :func:`likelihood_field_loglik`, about 10x faster: no exp/log
+    per beam (the per-cell terms are the same float64 values), and the beam direction is the
+    laser heading's cos/sin rotated by the beam's precomputed cos/sin rather than cos/sin of
+    the summed angle. So an end point within rounding (~1e-13 m) of a cell edge may land in
+    the neighbouring cell; on 10.8 M robotdata1 end points none did and the sums were
+    bit-identical, but that is not guaranteed.
+    """
+    n = x.shape[0]
+    nx = log_p_cell.shape[0]
+    ny = log_p_cell.shape[1]
+    # The beams that count (not max range), with the cos/sin of their angle.
+    k = 0
+    for j in range(ranges_m.shape[0]):
+        if ranges_m[j] < range_max_m:
+            k += 1
+    z = np.empty(k)
+    bc = np.empty(k)
+    bs = np.empty(k)
+    k = 0
+    for j in range(ranges_m.shape[0]):
+        if ranges_m[j] < range_max_m:
+            z[k] = ranges_m[j]
+            bc[k] = math.cos(beam_angles_rad[j])
+            bs[k] = math.sin(beam_angles_rad[j])
+            k += 1
+    inv_res = 1.0 / resolution_m
+    flat = log_p_cell.reshape(nx * ny)
+    out = np.empty(n)
+    for i in prange(n):
+        lx, ly, lt = laser_pose(x[i], y[i], theta[i], offset)
+        c = math.cos(lt)
+        s_ = math.sin(lt)
+        fx = (lx - origin_x_m) * inv_res
+        fy = (ly - origin_y_m) * inv_res
+        acc = 0.0
+        for j in range(k):
+            zc = z[j] * inv_res
+            ix = int(math.floor(fx + zc * (c * bc[j] - s_ * bs[j])))
+            iy = int(math.floor(fy + zc * (s_ * bc[j] + c * bs[j])))
+            if 0 <= ix < nx and 0 <= iy < ny:
+                acc += flat[ix * ny + iy]
+            else:
+                acc += off_map_log_p
+        out[i] = acc
     return out
 
 

@@ -261,3 +261,119 @@ def test_casters_agree_with_exact_on_wean(wean: OccupancyGrid) -> None:
     t = make_caster("table", range_table=table).cast_many(centres, bins, 81.83)
     e = make_caster("exact", ray_map=rm).cast_many(centres, bins, 81.83)
     np.testing.assert_allclose(t, e, atol=0.0051)
+
+
+# --------------------------------------------------------------------------------------------
+# The fast kernels equal their references bit for bit
+# --------------------------------------------------------------------------------------------
+
+
+def _random_grid(rng: np.random.Generator) -> tuple[np.ndarray, float]:
+    nx, ny = (int(v) for v in rng.integers(2, 40, 2))
+    return (rng.random((nx, ny)) < rng.uniform(0.02, 0.3)).astype(np.uint8), float(
+        rng.uniform(0.05, 0.5)
+    )
+
+
+def test_exact_many_is_bit_identical_to_the_scalar_traversal() -> None:
+    """The fan kernel (setup pass, then traversals) returns the scalar A&W's float32 exactly.
+
+    Directions include the axes and diagonals (|dx| == |dy| ties), starts include cell corners
+    and edges and points off the map; the max range is short and long.
+    """
+    rng = np.random.default_rng(11)
+    special = np.arange(8) * (math.pi / 4)  # axes and diagonals
+    for _ in range(25):
+        occ, res = _random_grid(rng)
+        nx, ny = occ.shape
+        n = 24
+        px = rng.uniform(-0.2, 1.2, n) * nx * res
+        py = rng.uniform(-0.2, 1.2, n) * ny * res
+        px[:6] = rng.integers(0, nx, 6) * res  # on cell edges / corners
+        py[:3] = rng.integers(0, ny, 3) * res
+        poses = np.stack([px, py, rng.uniform(-4, 4, n)], 1)
+        poses[:4, 2] = 0.0
+        beams = np.concatenate([rng.uniform(-math.pi, math.pi, 9), special])
+        for max_r in (0.3, 4.0):
+            many = cast_exact_many(occ, res, 0.0, 0.0, poses, beams, max_r)
+            one = np.array([[cast_exact(occ, res, 0.0, 0.0, p[0], p[1], p[2] + b, max_r)
+                             for b in beams] for p in poses], dtype=np.float32)  # fmt: skip
+            np.testing.assert_array_equal(many, one)
+
+
+def test_range_table_build_is_the_exact_caster_in_cm() -> None:
+    """Every tabled entry is the scalar exact range from the cell centre, rounded to cm."""
+    rng = np.random.default_rng(12)
+    for n_angles in (16, 45):
+        occ, res = _random_grid(rng)
+        grid = OccupancyGrid(occ.astype(np.float64), np.zeros(occ.shape, dtype=bool), res)
+        rm = prepare_ray_map(grid)
+        free = rm.occupied == 0
+        table = build_range_table(rm, free, n_angles, 3.0)
+        step = 2.0 * math.pi / n_angles
+        for ix, iy in zip(*np.nonzero(free), strict=True):
+            x, y = (ix + 0.5) * res, (iy + 0.5) * res
+            want = [int(cast_exact(rm.occupied, res, 0.0, 0.0, x, y, a * step, 3.0) * 100.0 + 0.5)
+                    for a in range(n_angles)]  # fmt: skip
+            assert table.ranges_cm[table.cell_index[ix, iy]].tolist() == want
+
+
+def test_table_many_is_the_lookup_at_the_nearest_bin() -> None:
+    """cast_table_many (prefetching, branch-free wraps, modulo for |beam| >= 2 pi) looks up
+    exactly the bin of its documented rule, in float32, capped; 0.0 where a pose has no row."""
+    rng = np.random.default_rng(13)
+    occ, res = _random_grid(rng)
+    grid = OccupancyGrid(occ.astype(np.float64), np.zeros(occ.shape, dtype=bool), res)
+    rm = prepare_ray_map(grid)
+    n_angles, max_r = 36, 2.5
+    table = build_range_table(rm, rm.occupied == 0, n_angles, 4.0)
+    nx, ny = occ.shape
+    n = 400
+    poses = np.stack([rng.uniform(-0.1, 1.1, n) * nx * res, rng.uniform(-0.1, 1.1, n) * ny * res,
+                      rng.uniform(-20, 20, n)], 1)  # fmt: skip
+    targs = (table.cell_index, table.ranges_cm, n_angles, res, 0.0, 0.0)
+    per_rad = n_angles / (2 * math.pi)
+    for beams in (np.deg2rad(np.arange(-90.0, 90.0, 7.0)), np.array([-9.0, 0.1, 7.0, 30.0])):
+        got = cast_table_many(*targs, poses, beams, max_r)
+        th = poses[:, 2] * per_rad
+        th = th - np.floor(th / n_angles) * n_angles
+        x = th[:, None] + beams[None, :] * per_rad + 0.5
+        a = np.floor(x).astype(np.int64) % n_angles
+        ix = np.floor(poses[:, 0] / res).astype(np.int64)
+        iy = np.floor(poses[:, 1] / res).astype(np.int64)
+        inside = (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)
+        row = np.full(n, -1)
+        row[inside] = table.cell_index[ix[inside], iy[inside]]
+        cm = table.ranges_cm[np.maximum(row, 0)[:, None], a]
+        want = np.minimum(cm.astype(np.float32) * np.float32(0.01), np.float32(max_r))
+        want[row < 0] = 0.0
+        # Away from bin boundaries (where FMA contraction may round the other way).
+        clear = np.abs(x - np.round(x)) > 1e-9
+        assert clear.mean() > 0.99
+        np.testing.assert_array_equal(got[clear], want[clear])
+
+
+def test_parallel_casters_do_not_depend_on_the_thread_count() -> None:
+    """Every parallel caster gives the same bytes with 1 thread as with all of them."""
+    import numba
+
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs 2 Numba threads")
+    rng = np.random.default_rng(14)
+    occ, res = _random_grid(rng)
+    grid = OccupancyGrid(occ.astype(np.float64), np.zeros(occ.shape, dtype=bool), res)
+    nx, ny = occ.shape
+    poses = np.stack([rng.uniform(0, nx * res, 500), rng.uniform(0, ny * res, 500),
+                      rng.uniform(-4, 4, 500)], 1)  # fmt: skip
+    beams = np.deg2rad(np.arange(-90.0, 90.0, 3.0))
+    casters = [make_caster(n, grid, n_angles=60, table_max_range_m=3.0) for n in CASTER_NAMES]
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = [c.cast_many(poses, beams, 3.0) for c in casters]
+        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+        many = [c.cast_many(poses, beams, 3.0) for c in casters]
+    finally:
+        numba.set_num_threads(before)
+    for c, a, b in zip(casters, one, many, strict=True):
+        assert a.tobytes() == b.tobytes(), c.name

@@ -23,8 +23,14 @@ from mcl.sensor import (
     BeamTable,
     LikelihoodFieldParams,
     ScanGeometry,
+    _z_bin_of_cm,
+    beam_loglik_range_table,
     beam_probability,
     build_beam_table,
+    likelihood_field_loglik,
+    likelihood_field_loglik_table,
+    likelihood_field_off_map,
+    likelihood_field_table,
 )
 from mcl.types import OccupancyGrid
 from tests.mcl.conftest import (
@@ -310,3 +316,157 @@ def test_fused_table_kernel_matches_the_table_caster_path(
     # Measured: max 0.37, median 0.03 on values of magnitude >= 2.3 (tempered log-likelihoods).
     np.testing.assert_allclose(a, b, rtol=0.02, atol=0.5)
     assert float(np.median(np.abs(a - b))) < 0.1
+
+
+# The fast kernels against plain references ---------------------------------------------------
+
+
+@pytest.mark.parametrize("q", [0.04, 0.05, 0.013])
+def test_cm_to_z_bin_lookup_is_the_direct_conversion(q: float) -> None:
+    """_z_bin_of_cm[min(c, L)] == min(int(uint16 c * float32(1 / q cm) + 0.5), max bin), all c."""
+    inv = np.float32(1.0 / (q * 100.0))
+    max_bin = int(math.floor(WEAN_MAX / q + 0.5))
+    lut = _z_bin_of_cm(inv, max_bin)
+    c = np.arange(65536)
+    direct = np.minimum(((c.astype(np.float32) * inv).astype(np.float64) + 0.5).astype(np.int64),
+                        max_bin)  # fmt: skip
+    assert lut[-1] == max_bin and (len(lut) == 65536 or lut[-2] < max_bin)
+    np.testing.assert_array_equal(lut[np.minimum(c, len(lut) - 1)], direct)
+
+
+def _fused_reference(  # type: ignore[no-untyped-def]
+    x, y, theta, offset, geometry, beam_idx, z_bins, table, log_p, q, off_map, admissible
+) -> np.ndarray:
+    """The fused beam kernel's documented computation, one particle and beam at a time."""
+    n_angles, res = table.n_angles, table.resolution_m
+    nx, ny = table.cell_index.shape
+    per_rad = n_angles / (2.0 * math.pi)
+    inv = np.float32(1.0 / (q * 100.0))
+    max_bin = log_p.shape[1] - 2
+    bb = [(int(b) * geometry.angle_increment_rad * per_rad) % n_angles for b in beam_idx]
+    out = np.empty(len(x))
+    for i in range(len(x)):
+        ox, oy = table.origin_x_m, table.origin_y_m
+        rx, ry = math.floor((x[i] - ox) / res), math.floor((y[i] - oy) / res)
+        c, s = math.cos(theta[i]), math.sin(theta[i])
+        lx = x[i] + c * offset[0] - s * offset[1]
+        ly = y[i] + s * offset[0] + c * offset[1]
+        ix, iy = math.floor((lx - ox) / res), math.floor((ly - oy) / res)
+        ok = 0 <= rx < nx and 0 <= ry < ny and admissible[rx, ry] and 0 <= ix < nx and 0 <= iy < ny
+        row = int(table.cell_index[ix, iy]) if ok else -1
+        if row < 0:
+            out[i] = off_map * len(beam_idx)
+            continue
+        a0 = (theta[i] + offset[2] + geometry.angle_min_rad) * per_rad
+        a0 -= math.floor(a0 / n_angles) * n_angles
+        acc = np.float32(0.0)
+        for j in range(len(beam_idx)):
+            a = int(a0 + bb[j] + 0.5) % n_angles
+            zb = min(int(float(np.float32(table.ranges_cm[row, a]) * inv) + 0.5), max_bin)
+            acc = np.float32(acc + log_p[z_bins[j], zb])
+        out[i] = float(acc)
+    return out
+
+
+@pytest.mark.parametrize("beam_step", [1, 3])
+def test_fused_beam_kernel_equals_its_reference(
+    room: OccupancyGrid, room_table: RangeTable, beam_step: int
+) -> None:
+    """beam_loglik_range_table (two passes, prefetch, lookups) == the plain loop, bit for bit."""
+    cfg = FilterConfig(beam=dataclasses.replace(BeamModelParams(), beam_step=beam_step))
+    pm = prepare_map(room, cfg, room_table)
+    model = BeamModel(cfg.beam, ROOM_GEOMETRY, pm.admissible, range_table=room_table)
+    rng = np.random.default_rng(5)
+    n = 300  # several parallel tasks; includes off-map and in-wall particles
+    x = rng.uniform(-0.3, 6.3, n)
+    y = rng.uniform(-0.3, 4.3, n)
+    theta = rng.uniform(-9.0, 9.0, n)
+    z = exact_scan(room, ROOM_TRUE_POSE, ROOM_GEOMETRY)
+    z_bins = model.table.z_bins(z[model.beam_idx])
+    t = room_table
+    off = ROOM_LASER_OFFSET.copy()
+    got = beam_loglik_range_table(
+        x, y, theta, off, ROOM_GEOMETRY.angle_min_rad, ROOM_GEOMETRY.angle_increment_rad,
+        model.beam_idx, z_bins, t.cell_index, t.ranges_cm, t.n_angles, t.resolution_m,
+        t.origin_x_m, t.origin_y_m, model.table.log_p, model.table.resolution_m,
+        model.off_map_log_p, pm.admissible.mask,
+    )  # fmt: skip
+    want = _fused_reference(
+        x, y, theta, off, ROOM_GEOMETRY, model.beam_idx, z_bins, t, model.table.log_p,
+        model.table.resolution_m, model.off_map_log_p, pm.admissible.mask,
+    )  # fmt: skip
+    assert (want != model.off_map_log_p * len(model.beam_idx)).sum() > n // 3
+    np.testing.assert_array_equal(got, want)
+
+
+def test_likelihood_field_table_kernel_matches_the_direct_one(room: OccupancyGrid) -> None:
+    """Per-cell table + rotated beam directions ~ exp/log per beam (Thrun Table 6.3)."""
+    cfg = FilterConfig(sensor_model="likelihood_field")
+    pm = prepare_map(room, cfg)
+    lf = cfg.likelihood_field
+    zh, zr = lf.z_hit / (lf.z_hit + lf.z_rand), lf.z_rand / (lf.z_hit + lf.z_rand)
+    a = pm.agreement
+    rmax = ROOM_GEOMETRY.range_max_m
+    cells = likelihood_field_table(a.dist_m, rmax, zh, zr, lf.sigma_hit_m, lf.max_distance_m)
+    off_map = likelihood_field_off_map(rmax, zh, zr, lf.sigma_hit_m, lf.max_distance_m)
+    rng = np.random.default_rng(6)
+    n = 2000
+    x, y = rng.uniform(-1.0, 7.0, n), rng.uniform(-1.0, 5.0, n)  # end points off the map too
+    theta = rng.uniform(-4.0, 4.0, n)
+    z = exact_scan(room, ROOM_TRUE_POSE, ROOM_GEOMETRY)
+    z[::17] = rmax  # max-range readings are skipped
+    beams = ROOM_GEOMETRY.beam_angles_rad()
+    off = ROOM_LASER_OFFSET.copy()
+    direct = likelihood_field_loglik(
+        x, y, theta, off, beams, z, rmax, a.dist_m, a.resolution_m, a.origin_x_m, a.origin_y_m,
+        zh, zr, lf.sigma_hit_m, lf.max_distance_m,
+    )  # fmt: skip
+    fast = likelihood_field_loglik_table(
+        x, y, theta, off, beams, z, rmax, cells, off_map, a.resolution_m, a.origin_x_m,
+        a.origin_y_m,
+    )  # fmt: skip
+    # An end point within rounding of a cell edge may land in the neighbouring cell (one
+    # beam's term changes, by well under 3 nats); otherwise the sums agree to rounding.
+    d = np.abs(fast - direct)
+    assert np.mean(d <= 1e-9 * np.abs(direct)) > 0.99 and d.max() < 3.0
+    assert np.mean(fast == direct) > 0.9
+
+
+def test_fused_and_table_kernels_do_not_depend_on_the_thread_count(
+    room: OccupancyGrid, room_table: RangeTable
+) -> None:
+    """The fused beam kernel and the likelihood-field table kernel: same bytes on 1 thread."""
+    import numba
+
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs 2 Numba threads")
+    rng = np.random.default_rng(8)
+    n = 1000
+    p = particles_at(np.stack([rng.uniform(0, 6, n), rng.uniform(0, 4, n),
+                               rng.uniform(-4, 4, n)], 1))  # fmt: skip
+    scan = Scan(exact_scan(room, ROOM_TRUE_POSE, ROOM_GEOMETRY), ROOM_LASER_OFFSET.copy())
+    beam = room_sensor(room, room_table, "beam", "table", 1)
+    cfg = FilterConfig()
+    pm = prepare_map(room, cfg)
+    a, lf = pm.agreement, cfg.likelihood_field
+    rmax = ROOM_GEOMETRY.range_max_m
+    cells = likelihood_field_table(a.dist_m, rmax, 0.9, 0.1, lf.sigma_hit_m, lf.max_distance_m)
+
+    def run() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        t = likelihood_field_table(a.dist_m, rmax, 0.9, 0.1, lf.sigma_hit_m, lf.max_distance_m)
+        ll = likelihood_field_loglik_table(
+            p.x, p.y, p.theta, scan.offset, ROOM_GEOMETRY.beam_angles_rad(), scan.ranges_m,
+            rmax, cells, -3.0, a.resolution_m, a.origin_x_m, a.origin_y_m,
+        )  # fmt: skip
+        return beam.log_likelihood(p, scan), t, ll
+
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = run()
+        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+        many = run()
+    finally:
+        numba.set_num_threads(before)
+    for x, y in zip(one, many, strict=True):
+        assert x.tobytes() == y.tobytes()
