@@ -5,10 +5,11 @@ Run from the repository root: ``.venv/bin/python benchmarks/bench_filter.py
 [--baseline REV]``.
 
 Setup: robotdata1 (713 scans) on the Wean map, default FilterConfig except ``n_particles``,
-``beam_step`` (all 180 beams by default) and KLD-sampling (off by default so that the count
-stays at ``--particles``; ``--kld`` keeps the config's adaptive count), global
-initialization, the range table from pipeline.cache. A short warm-up run (30 scans) loads
-every Numba kernel from its cache first.
+``beam_step`` (all 180 beams by default) and the parts that change the particle count:
+KLD-sampling, augmented MCL's injection and hypothesis keeping are off by default so that
+the count stays at ``--particles`` (``--kld`` keeps the config's adaptive count and those
+parts), global initialization, the range table from pipeline.cache. A short warm-up run
+(30 scans) loads every Numba kernel from its cache first.
 
 Timing: ``filter s`` is RunResult.filter_seconds (the update loop only); ``run_filter s`` is
 the wall time of the whole call (it also builds the sensor, i.e. the beam table).
@@ -123,7 +124,10 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--scans", type=int, default=0, help="first scans only (0: all)")
-    ap.add_argument("--kld", action="store_true", help="keep KLD-sampling (adaptive count)")
+    ap.add_argument(
+        "--kld", action="store_true",
+        help="keep KLD-sampling, augmented MCL and hypotheses (adaptive count)",
+    )  # fmt: skip
     ap.add_argument("--log", default="robotdata1")
     ap.add_argument("--cache-dir", default=None, help="range-table cache (default: pipeline's)")
     ap.add_argument("--baseline", default=None, help="git revision to compare with, in turns")
@@ -138,8 +142,11 @@ def main() -> None:
         n_particles=args.particles,
         beam=dataclasses.replace(BeamModelParams(), beam_step=args.beam_step),
     )
-    if hasattr(cfg, "kld") and not args.kld:
-        cfg = dataclasses.replace(cfg, kld=dataclasses.replace(cfg.kld, enabled=False))
+    if not args.kld:  # a fixed count: every part that resizes the set off
+        for part in ("kld", "augmented", "hypotheses"):
+            if hasattr(cfg, part):
+                off = dataclasses.replace(getattr(cfg, part), enabled=False)
+                cfg = dataclasses.replace(cfg, **{part: off})
     numba.set_num_threads(min(args.threads, numba.config.NUMBA_NUM_THREADS))
     t0 = time.perf_counter()
     pm = prepare_map(data.grid, cfg, data.table)
