@@ -374,9 +374,10 @@ class ParticleFilter:
     def _resample(self, p: Particles, w: F64) -> tuple[Particles, int, int]:
         """Return (resampled particles, number injected, clusters kept).
 
-        The count is N, or KLD-sized (Fox 2003) when enabled; a share of it is drawn uniformly
-        from free space when augmented MCL asks for it (Thrun Table 8.3), and the heaviest
-        clusters are topped up to keep their hypotheses (mcl.hypotheses).
+        The count is N, or KLD-sized (Fox 2003) when enabled; the heaviest clusters are topped
+        up to keep their hypotheses (mcl.hypotheses); when augmented MCL asks for a share q
+        (Thrun Table 8.3), about q x max(pool, N) poses drawn uniformly from free space join
+        them, holding q of the weight in total.
         """
         rng = self.rng
         k = self.config.kld

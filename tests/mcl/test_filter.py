@@ -452,6 +452,60 @@ def test_same_seed_same_run_in_process(room_pm: PreparedMap) -> None:
     assert run(5).tobytes() != run(6).tobytes()
 
 
+# Augmented MCL ---------------------------------------------------------------------------------
+
+
+class DropSensor(ConstSensor):
+    """Sensor stub: every particle scores ``value`` per measurement until ``drop_at`` calls."""
+
+    def __init__(self, value: float, dropped: float, drop_at: int) -> None:
+        super().__init__(value)
+        self.dropped = dropped
+        self.drop_at = drop_at
+
+    def log_likelihood(
+        self, particles: Particles, scan: Scan, converged: bool = True
+    ) -> np.ndarray:
+        self.calls += 1
+        v = self.value if self.calls <= self.drop_at else self.dropped
+        return np.full(len(particles), v)
+
+    def nats_per_measurement(self, scan: Scan) -> float:
+        return 1.0
+
+
+def test_a_sudden_drop_in_fit_injects_random_particles_holding_their_share(
+    room_pm: PreparedMap,
+) -> None:
+    from mcl.augmented import AugmentedParams
+    from mcl.hypotheses import HypothesisParams
+
+    aug = AugmentedParams(pool_particles=2000)
+    cfg = FilterConfig(
+        adaptive_tempering_ess_ratio=None, n_particles=500, kld=FIXED, augmented=aug,
+        resample_ess_fraction=None,
+        hypotheses=HypothesisParams(enabled=False),
+    )  # fmt: skip
+    pf = make_filter(room_pm, DropSensor(-1.5, -4.0, 150), config=cfg)
+    prev = odom(0.0)
+    injected = []
+    for k in range(1, 200):
+        cur = odom(0.01 * (k % 2), 0.0, 0.05 * k)  # turning in place: every step moves
+        pf.update(Control(prev, cur), room_scan())
+        prev = cur
+        h = pf.last_health
+        assert h is not None
+        injected.append(h.n_injected)
+        if h.n_injected:
+            share = pf.augmented.injection_share(aug)
+            w = pf.particles.weights()
+            assert pf.injected.sum() == h.n_injected
+            assert float(w[pf.injected].sum()) == pytest.approx(share, rel=1e-9)
+            assert np.isfinite(h.log_w_fast) and h.log_w_fast < h.log_w_slow
+    assert sum(injected[:149]) == 0  # a steady fit never injects
+    assert sum(injected[150:]) > 0  # the drop does
+
+
 # Real-log smoke test ---------------------------------------------------------------------------
 
 SMOKE_SCANS = 200
