@@ -16,7 +16,8 @@ cache load excluded). Throughput = N x beams / time, in millions per second.
 ``--baseline REV``: the fused beam kernel of mcl/sensor.py at git revision REV and the current
 one, timed in turns on the same inputs (the machine is shared: the ratio survives other load),
 outputs compared byte for byte; particles uniform over free space ("random", the global
-phase) and a converged-like cloud (0.2 m, 3 deg around one pose: few table rows, cached).
+phase) and a converged-like cloud (0.2 m, 3 deg around a pose in open space: few table rows,
+cached); "at floor" is the share of particles outside free space (scored without lookups).
 """
 
 from __future__ import annotations
@@ -168,9 +169,15 @@ def compare_with(
     rows = []
     for n in ns:
         rand = C.random_free_particles(pm.free, n, seed=0)
+        # The cloud's centre: of the first random poses, the one farthest from obstacles (so
+        # that the cloud, like a converged filter's, lies in free space, not at the floor).
+        a_ = pm.agreement
+        cx = np.floor((rand.x[:200] - a_.origin_x_m) / a_.resolution_m).astype(np.int64)
+        cy = np.floor((rand.y[:200] - a_.origin_y_m) / a_.resolution_m).astype(np.int64)
+        c = int(np.argmax(a_.dist_m[cx, cy]))
         rng = np.random.default_rng(1)
-        cloud = (rand.x[0] + 0.2 * rng.standard_normal(n), rand.y[0] + 0.2 * rng.standard_normal(n),
-                 rand.theta[0] + 0.05 * rng.standard_normal(n))  # fmt: skip
+        cloud = (rand.x[c] + 0.2 * rng.standard_normal(n), rand.y[c] + 0.2 * rng.standard_normal(n),
+                 rand.theta[c] + 0.05 * rng.standard_normal(n))  # fmt: skip
         for kind, (x, y, th) in (("random", (rand.x, rand.y, rand.theta)), ("cloud", cloud)):
             a = (x, y, th, np.ascontiguousarray(scan.offset, dtype=np.float64), g.angle_min_rad,
                  g.angle_increment_rad, model.beam_idx, z_bins, t.cell_index, t.ranges_cm,
@@ -178,18 +185,22 @@ def compare_with(
                  model.table.resolution_m, model.off_map_log_p, pm.admissible.mask)  # fmt: skip
             f_old = lambda a=a: old.beam_loglik_range_table(*a)  # noqa: E731
             f_new = lambda a=a: beam_loglik_range_table(*a)  # noqa: E731
-            same = f_old().tobytes() == f_new().tobytes()
+            ll = f_new()
+            same = f_old().tobytes() == ll.tobytes()
+            floor = float(np.mean(ll == model.off_map_log_p * k))
             for thr in threads:
                 numba.set_num_threads(thr)
                 o, w = _baseline.interleaved([f_old, f_new], repeats)
                 m = n * k / 1e6
-                rows.append([kind, f"{n:,}", thr, f"{m / o.best_s:.0f} / {m / o.median_s:.0f}",
+                rows.append([kind, f"{n:,}", f"{floor:.2f}", thr,
+                             f"{m / o.best_s:.0f} / {m / o.median_s:.0f}",
                              f"{m / w.best_s:.0f} / {m / w.median_s:.0f}",
                              f"{m / o.best_cpu_s:.0f}", f"{m / w.best_cpu_s:.0f}",
                              f"{o.median_s / w.median_s:.2f}x", same])  # fmt: skip
     numba.set_num_threads(max(threads))
-    C.print_table(["particles", "N", "threads", f"{rev} wall", "now wall", f"{rev} per CPU s",
-                   "now per CPU s", "speed-up (median)", "identical"], rows)  # fmt: skip
+    C.print_table(["particles", "N", "at floor", "threads", f"{rev} wall", "now wall",
+                   f"{rev} per CPU s", "now per CPU s", "speed-up (median)", "identical"],
+                  rows)  # fmt: skip
 
 
 if __name__ == "__main__":
