@@ -395,7 +395,9 @@ class ParticleFilter:
                 k.bin_rad, k.epsilon, k.z_quantile, k.min_particles, k.max_particles,
             )  # fmt: skip
         else:
-            n = len(p)
+            # The configured count, not len(p): kept hypotheses and injected poses come on top
+            # of it at each resampling and must not compound from one to the next.
+            n = self.config.n_particles
         aug = self.config.augmented
         share = self.augmented.injection_share(aug)
         n_inject = int(rng.binomial(max(n, aug.pool_particles), share)) if share > 0.0 else 0

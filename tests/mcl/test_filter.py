@@ -504,6 +504,8 @@ def test_a_sudden_drop_in_fit_injects_random_particles_holding_their_share(
             assert np.isfinite(h.log_w_fast) and h.log_w_fast < h.log_w_slow
     assert sum(injected[:149]) == 0  # a steady fit never injects
     assert sum(injected[150:]) > 0  # the drop does
+    # without KLD the count is the configured one plus at most one resampling's injection
+    assert len(pf.particles) <= 500 + aug.max_share * aug.pool_particles * 1.2
 
 
 # Real-log smoke test ---------------------------------------------------------------------------
