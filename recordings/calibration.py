@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import contextlib
 import os
-import tempfile
 import uuid
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from converters.atomic import atomic_path
 from mcl.calibrate import ModelSlice
 from mcl.types import F64
 
@@ -202,22 +202,16 @@ def write_calibration_recording(path: str | os.PathLike[str], view: CalibrationV
     import rerun as rr
 
     out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
-    os.close(fd)
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=uuid.uuid4().hex, send_properties=True)
-    try:
-        rec.save(tmp_name, default_blueprint=blueprint(view))
-        rec.send_recording_name(view.title)
-        _log_all(rec, view)
-        rec.flush()
+    with atomic_path(out) as tmp:
+        try:
+            rec.save(str(tmp), default_blueprint=blueprint(view))
+            rec.send_recording_name(view.title)
+            _log_all(rec, view)
+            rec.flush()
+        except BaseException:
+            with contextlib.suppress(Exception):
+                rec.disconnect()
+            raise
         rec.disconnect()
-        os.chmod(tmp_name, 0o644)
-        os.replace(tmp_name, out)
-    except BaseException:
-        with contextlib.suppress(Exception):
-            rec.disconnect()
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp_name)
-        raise
     return out

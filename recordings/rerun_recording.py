@@ -24,7 +24,6 @@ from __future__ import annotations
 import contextlib
 import math
 import os
-import tempfile
 import time
 import uuid
 from collections.abc import Mapping, Sequence
@@ -35,6 +34,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from converters.atomic import atomic_path
 from mcl.localize import RunResult
 from mcl.types import F32, F64, OccupancyGrid, ScanSequence
 from recordings.beams import CLASS_NAMES, HIT, MAX, SHORT, UNEXPLAINED, BeamClasses
@@ -333,26 +333,20 @@ def write_recording(
 
     start = time.perf_counter()
     out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
-    os.close(fd)
     rec = rr.RecordingStream(
         APPLICATION_ID, recording_id=recording_id or uuid.uuid4().hex, send_properties=True
     )
-    try:
-        rec.save(tmp_name, default_blueprint=make_blueprint(grid))
-        rec.send_recording_name(f"{info.log_name} seed {info.seed}")
-        n_points = _log_all(rec, scans, result, grid, beams, info, particles, expected_ranges)
-        rec.flush()
+    with atomic_path(out) as tmp:
+        try:
+            rec.save(str(tmp), default_blueprint=make_blueprint(grid))
+            rec.send_recording_name(f"{info.log_name} seed {info.seed}")
+            n_points = _log_all(rec, scans, result, grid, beams, info, particles, expected_ranges)
+            rec.flush()
+        except BaseException:
+            with contextlib.suppress(Exception):
+                rec.disconnect()
+            raise
         rec.disconnect()
-        os.chmod(tmp_name, 0o644)
-        os.replace(tmp_name, out)
-    except BaseException:
-        with contextlib.suppress(Exception):
-            rec.disconnect()
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp_name)
-        raise
     return RecordingStats(
         path=out,
         size_bytes=out.stat().st_size,
