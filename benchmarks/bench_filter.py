@@ -16,7 +16,7 @@ the wall time of the whole call (it also builds the sensor, i.e. the beam table)
 
 Breakdown: a second run with the same seed, in which the filter's parts are wrapped with
 timers: mcl.filter's module globals ``sample_odometry_motion`` (motion) and
-``estimate_pose`` (estimate), ``ParticleFilter._resample_indices`` (resample: the
+``estimate_pose_labelled`` (estimate), ``ParticleFilter._resample_indices`` (resample: the
 resampler plus KLD sizing; the resampler's RESAMPLERS entry where that method is absent),
 the sensor's ``log_likelihood`` (sensor, including z binning and tempering) and
 ``ParticleFilter.scan_agreement`` (agreement). "other" is the rest of the update loop: the
@@ -77,7 +77,7 @@ class Timers:
 def timed_parts(timers: Timers, resampler: str) -> Iterator[None]:
     """Temporarily wrap the filter's parts with timers (restored on exit)."""
     saved_motion = mcl_filter.sample_odometry_motion
-    saved_estimate = mcl_filter.estimate_pose
+    saved_estimate = mcl_filter.estimate_pose_labelled
     saved_resampler = RESAMPLERS[resampler]
     saved_indices = getattr(mcl_filter.ParticleFilter, "_resample_indices", None)
     saved_make_sensor = mcl_localize.make_sensor
@@ -89,7 +89,7 @@ def timed_parts(timers: Timers, resampler: str) -> Iterator[None]:
         return sensor
 
     mcl_filter.sample_odometry_motion = timers.wrap("motion", saved_motion)
-    mcl_filter.estimate_pose = timers.wrap("estimate", saved_estimate)
+    mcl_filter.estimate_pose_labelled = timers.wrap("estimate", saved_estimate)
     if saved_indices is not None:
         mcl_filter.ParticleFilter._resample_indices = timers.wrap("resample", saved_indices)  # type: ignore[method-assign]
     else:
@@ -100,7 +100,7 @@ def timed_parts(timers: Timers, resampler: str) -> Iterator[None]:
         yield
     finally:
         mcl_filter.sample_odometry_motion = saved_motion
-        mcl_filter.estimate_pose = saved_estimate
+        mcl_filter.estimate_pose_labelled = saved_estimate
         RESAMPLERS[resampler] = saved_resampler
         if saved_indices is not None:
             mcl_filter.ParticleFilter._resample_indices = saved_indices  # type: ignore[method-assign]

@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from mcl.types import F64
 
@@ -56,25 +56,34 @@ class Estimate:
         return float(math.sqrt(max(float(ev[-1]), 0.0)))
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def weighted_mean_cov(
     x: F64, y: F64, theta: F64, w: F64, mask: np.ndarray
 ) -> tuple[F64, F64, float]:
-    """Return (mean (3,), covariance (3, 3), weight sum) of masked particles, circular heading."""
+    """Return (mean (3,), covariance (3, 3), weight sum) of masked particles, circular heading.
+
+    The per-particle trigonometry runs in parallel, the sums in index order on one thread, so
+    the result is the same bit for bit at any thread count.
+    """
+    n = x.shape[0]
+    c = np.empty(n)
+    s = np.empty(n)
+    for i in prange(n):
+        c[i] = math.cos(theta[i])
+        s[i] = math.sin(theta[i])
     sw = 0.0
     mx = 0.0
     my = 0.0
     mc = 0.0
     ms = 0.0
-    n = x.shape[0]
     for i in range(n):
         if mask[i]:
             wi = w[i]
             sw += wi
             mx += wi * x[i]
             my += wi * y[i]
-            mc += wi * math.cos(theta[i])
-            ms += wi * math.sin(theta[i])
+            mc += wi * c[i]
+            ms += wi * s[i]
     mean = np.zeros(3)
     cov = np.zeros((3, 3))
     if sw <= 0.0:
@@ -82,12 +91,18 @@ def weighted_mean_cov(
     mean[0] = mx / sw
     mean[1] = my / sw
     mean[2] = math.atan2(ms, mc)
+    m0 = mean[0]
+    m1 = mean[1]
+    m2 = mean[2]
+    d2s = np.empty(n)
+    for i in prange(n):
+        d2s[i] = (theta[i] - m2 + math.pi) % (2.0 * math.pi) - math.pi
     for i in range(n):
         if mask[i]:
             wi = w[i] / sw
-            d0 = x[i] - mean[0]
-            d1 = y[i] - mean[1]
-            d2 = (theta[i] - mean[2] + math.pi) % (2.0 * math.pi) - math.pi
+            d0 = x[i] - m0
+            d1 = y[i] - m1
+            d2 = d2s[i]
             cov[0, 0] += wi * d0 * d0
             cov[0, 1] += wi * d0 * d1
             cov[0, 2] += wi * d0 * d2
@@ -188,6 +203,13 @@ def cluster_labels(
 
 def estimate_pose(x: F64, y: F64, theta: F64, w: F64, params: EstimatorParams) -> Estimate:
     """Return the weighted-mean and heaviest-cluster estimates of particles (N,) with weights w."""
+    return estimate_pose_labelled(x, y, theta, w, params)[0]
+
+
+def estimate_pose_labelled(
+    x: F64, y: F64, theta: F64, w: F64, params: EstimatorParams
+) -> tuple[Estimate, np.ndarray, int]:
+    """Return (estimate_pose's Estimate, int64 (N,) cluster labels, number of clusters)."""
     all_mask = np.ones(x.shape[0], dtype=np.bool_)
     mean, cov, _ = weighted_mean_cov(x, y, theta, w, all_mask)
     labels, n_labels = cluster_labels(x, y, theta, params.cell_m, params.cell_rad)
@@ -198,4 +220,5 @@ def estimate_pose(x: F64, y: F64, theta: F64, w: F64, params: EstimatorParams) -
     ev = np.linalg.eigvalsh(c_cov[:2, :2])
     spread = math.sqrt(max(float(ev[-1]), 0.0))
     converged = share >= params.converged_weight and spread <= params.converged_spread_m
-    return Estimate(c_mean, c_cov, mean, cov, share, int(n_labels), bool(converged))
+    est = Estimate(c_mean, c_cov, mean, cov, share, int(n_labels), bool(converged))
+    return est, labels, int(n_labels)

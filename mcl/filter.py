@@ -14,7 +14,7 @@ from typing import Protocol
 import numpy as np
 
 from mcl.augmented import AugmentedParams, AugmentedState
-from mcl.estimate import Estimate, EstimatorParams, cluster_labels, estimate_pose
+from mcl.estimate import Estimate, EstimatorParams, estimate_pose_labelled
 from mcl.hypotheses import HypothesisParams, keep_hypotheses
 from mcl.kld import KldParams, kld_count
 from mcl.motion import OdometryMotionParams, compose_delta, odometry_delta, sample_odometry_motion
@@ -337,9 +337,11 @@ class ParticleFilter:
             ess = effective_sample_size(w)
             self.n_updates += 1
             state = PolicyState(moved, ess, len(p), self.n_updates)
-            est = estimate_pose(p.x, p.y, p.theta, w, self.config.estimator)
+            est, labels, n_labels = estimate_pose_labelled(
+                p.x, p.y, p.theta, w, self.config.estimator
+            )
             if self.policy(state):
-                p, n_injected, n_kept = self._resample(p, w)
+                p, n_injected, n_kept = self._resample(p, w, labels, n_labels)
                 resampled = True
             else:
                 self.injected = np.zeros(len(p), dtype=np.bool_)
@@ -371,8 +373,12 @@ class ParticleFilter:
         self.last_odom = odom.copy()
         return est
 
-    def _resample(self, p: Particles, w: F64) -> tuple[Particles, int, int]:
+    def _resample(
+        self, p: Particles, w: F64, labels: np.ndarray, n_labels: int
+    ) -> tuple[Particles, int, int]:
         """Return (resampled particles, number injected, clusters kept).
+
+        ``labels`` (N,) and ``n_labels`` are the estimator's clusters of ``p`` (cluster_labels).
 
         The count is N, or KLD-sized (Fox 2003) when enabled; the heaviest clusters are topped
         up to keep their hypotheses (mcl.hypotheses); when augmented MCL asks for a share q
@@ -410,8 +416,6 @@ class ParticleFilter:
         n_kept = 0
         h = self.config.hypotheses
         if h.enabled:
-            e = self.config.estimator
-            labels, n_labels = cluster_labels(p.x, p.y, p.theta, e.cell_m, e.cell_rad)
             before = ancestors.shape[0]
             ancestors, log_w = keep_hypotheses(
                 ancestors, p.log_w, labels, n_labels, h, self.resample, rng

@@ -7,7 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from mcl.estimate import Estimate, EstimatorParams, cluster_labels, estimate_pose, weighted_mean_cov
+from mcl.estimate import (
+    Estimate,
+    EstimatorParams,
+    cluster_labels,
+    estimate_pose,
+    estimate_pose_labelled,
+    weighted_mean_cov,
+)
 
 
 def ang_diff(a: float, b: float) -> float:
@@ -130,3 +137,37 @@ def test_unnormalized_weights() -> None:
     b = estimate_pose(x, y, th, 7.0 * w, EstimatorParams())
     np.testing.assert_allclose(a.pose, b.pose)
     assert a.cluster_weight == pytest.approx(b.cluster_weight)
+
+
+def test_labelled_estimate_returns_the_clusters_it_used() -> None:
+    """estimate_pose_labelled hands out cluster_labels' labels (the resampler reuses them)."""
+    x, y, th, w = two_modes(0.6)
+    est, labels, n = estimate_pose_labelled(x, y, th, w, EstimatorParams())
+    want, want_n = cluster_labels(x, y, th, EstimatorParams().cell_m, EstimatorParams().cell_rad)
+    assert n == want_n == est.n_clusters == 2
+    np.testing.assert_array_equal(labels, want)
+    plain = estimate_pose(x, y, th, w, EstimatorParams())
+    assert plain.pose.tobytes() == est.pose.tobytes()
+    assert plain.mean_cov.tobytes() == est.mean_cov.tobytes()
+
+
+def test_weighted_mean_cov_is_the_same_at_any_thread_count() -> None:
+    """Parallel trigonometry, serial sums: bit-identical with 1 and 2 threads."""
+    import numba
+
+    rng = np.random.default_rng(11)
+    n = 50_001
+    x, y = rng.normal(3.0, 2.0, n), rng.normal(-1.0, 0.5, n)
+    th = rng.uniform(-math.pi, math.pi, n)
+    w = rng.uniform(0.0, 1.0, n)
+    mask = rng.uniform(size=n) < 0.7
+    before = numba.get_num_threads()
+    out = []
+    try:
+        for t in (1, min(2, numba.config.NUMBA_NUM_THREADS)):
+            numba.set_num_threads(t)
+            mean, cov, sw = weighted_mean_cov(x, y, th, w, mask)
+            out.append(mean.tobytes() + cov.tobytes() + np.float64(sw).tobytes())
+    finally:
+        numba.set_num_threads(before)
+    assert out[0] == out[1]
