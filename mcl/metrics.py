@@ -282,8 +282,8 @@ class AgreementMetrics:
     - ``n_jumps`` / ``max_jump_m``: over the same last share of the scans (less the stretch
       from a kidnapping to the relocalization), the scans where the estimate moves more than
       ``max_jump_allowed_m`` beyond what odometry explains, and the largest such move: a jump
-      means the estimate was lost (``mcl run``'s verdict counts them after convergence, which a
-      TUM file does not record).
+      means the estimate was lost (``mcl run``'s verdict also counts them from its final
+      convergence where that is earlier, which a TUM file does not record).
     - ``localized``: the tail median is at least ``min_agreement`` and there is no such jump.
     - ``relocalization_time_s``: after ``kidnap_t_s``, seconds until the first scan whose
       agreement and the median agreement over all later scans are both >= ``min_agreement``

@@ -240,29 +240,37 @@ def localization_verdict(result: RunResult) -> dict[str, Any]:
     """Return whether the run localized (truth-free, issue 3's criteria).
 
     Localized: converged from some scan to the end, median scan agreement over the last 80%
-    of the scans >= 0.85, and after convergence no estimate moved more than 0.5 m beyond what
-    the odometry explains between consecutive scans (a jump means it was lost).
+    of the scans >= 0.85, and no estimate moved more than 0.5 m beyond what the odometry
+    explains between consecutive scans (a jump means it was lost) over the last 80% of the
+    scans, or from the final convergence on where that is earlier. Jumps are counted over the
+    whole judged stretch, not only after the final convergence: a filter that flips between
+    basins until near the end of the log must not pass on its last few scans.
     """
     s = len(result.t_ns)
-    tail = result.scan_agreement[math.floor((1.0 - LOCALIZED_LAST_FRACTION) * s) :]
+    start = math.floor((1.0 - LOCALIZED_LAST_FRACTION) * s)
+    tail = result.scan_agreement[start:]
     finite = tail[np.isfinite(tail)]
     median = float(np.median(finite)) if finite.size else float("nan")
     ci = result.converged_index
     converged = ci >= 0
-    after = result.odometry_jump_m[ci + 1 :] if converged else np.zeros(0)
-    max_jump = float(after.max()) if after.size else 0.0
-    n_jumps = int((after > LOCALIZED_MAX_JUMP_M).sum())
+    first = min(start, ci + 1) if converged else start
+    judged = result.odometry_jump_m[max(first, 1) :]
+    max_jump = float(judged.max()) if judged.size else 0.0
+    n_jumps = int((judged > LOCALIZED_MAX_JUMP_M).sum())
     return {
         "converged": bool(converged),
         "scan_agreement_median_last80": median,
-        "max_jump_after_convergence_m": max_jump,
-        "n_jumps_after_convergence": n_jumps,
+        "jumps_judged_from_index": int(first),
+        "max_jump_m": max_jump,
+        "n_jumps": n_jumps,
         "localized": bool(converged and median >= LOCALIZED_MIN_AGREEMENT and n_jumps == 0),
         "criteria": {
             "converged": "the filter is converged from some scan to the end",
             "min_median_scan_agreement": LOCALIZED_MIN_AGREEMENT,
             "over_last_fraction_of_scans": LOCALIZED_LAST_FRACTION,
-            "max_jump_after_convergence_m": LOCALIZED_MAX_JUMP_M,
+            "max_jump_m": LOCALIZED_MAX_JUMP_M,
+            "jumps_judged": "over the last fraction of the scans, or from the final convergence "
+            "if earlier",
         },
     }
 

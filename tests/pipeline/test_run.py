@@ -218,15 +218,18 @@ def test_prepare_builds_a_table_only_for_the_table_caster(
     assert kw["occupied_threshold"] == cfg.occupied_threshold
 
 
-def fake_result(agreement: list[float], converged: list[bool]) -> RunResult:
+def fake_result(
+    agreement: list[float], converged: list[bool], jumps: list[float] | None = None
+) -> RunResult:
     s = len(agreement)
     z = np.zeros(s)
+    j = np.zeros(s) if jumps is None else np.array(jumps, dtype=np.float64)
     f = np.zeros(s, dtype=bool)
     return RunResult(
         t_ns=np.arange(s, dtype=np.int64), pose=np.zeros((s, 3)), cov=np.zeros((s, 3, 3)),
         converged=np.array(converged), updated=f, resampled=f, zero_likelihood=f, ess=z,
         n_particles=np.zeros(s, dtype=np.int64), spread_m=z, scan_agreement=np.array(agreement),
-        odometry_jump_m=z, cluster_weight=z, compute_ms=z, seed=0, filter_seconds=0.0,
+        odometry_jump_m=j, cluster_weight=z, compute_ms=z, seed=0, filter_seconds=0.0,
     )  # fmt: skip
 
 
@@ -240,6 +243,33 @@ def test_localization_verdict() -> None:
     assert not pr.localization_verdict(fake_result(low, [True] * 10))["localized"]
     nan = [math.nan] * 2 + [0.9] * 4 + [math.nan] * 4
     assert pr.localization_verdict(fake_result(nan, [True] * 10))["localized"]
+
+
+def test_localization_verdict_counts_jumps_over_the_judged_stretch() -> None:
+    """Jumps count over the last 80% (or from an earlier final convergence), not only after
+    the final convergence: flipping between basins until the last scans is not localized."""
+    n = 20
+    start = math.floor((1.0 - pr.LOCALIZED_LAST_FRACTION) * n)  # the tail's first scan
+    good = [0.9] * n
+    late = [False] * (n - 2) + [True] * 2  # converged only over the last two scans
+    jump_mid = [0.0] * n
+    jump_mid[n // 2] = 3.0
+    v = pr.localization_verdict(fake_result(good, late, jump_mid))
+    assert not v["localized"] and v["n_jumps"] == 1 and v["max_jump_m"] == 3.0
+    assert v["jumps_judged_from_index"] == start
+    # A jump in the first 20% while still searching does not count...
+    early = [0.0] * n
+    early[start - 1] = 4.0
+    searching = [False] * start + [True] * (n - start)
+    v = pr.localization_verdict(fake_result(good, searching, early))
+    assert v["localized"] and v["n_jumps"] == 0
+    # ...but one after an earlier final convergence does.
+    v = pr.localization_verdict(fake_result(good, [True] * n, early))
+    assert not v["localized"] and v["jumps_judged_from_index"] == 1 and v["n_jumps"] == 1
+    # Jumps up to 0.5 m are odometry noise, not a lost estimate.
+    small = [0.0] * n
+    small[n // 2] = 0.5
+    assert pr.localization_verdict(fake_result(good, [True] * n, small))["localized"]
 
 
 @pytest.mark.parametrize(
