@@ -26,6 +26,7 @@ from mcl.resample import (
     normalized_weights,
 )
 from mcl.sensor import BeamModelParams, LikelihoodFieldParams, end_point_near_mask
+from mcl.smooth import GenealogyStep, cluster_means, cluster_parents
 from mcl.types import B1, F64, OccupancyGrid
 
 
@@ -267,6 +268,10 @@ class ParticleFilter:
         self.zero_likelihood_events = 0
         self.augmented = AugmentedState()
         self.injected = np.zeros(len(self.particles), dtype=np.bool_)  # injected at last resample
+        self.n_scans = 0  # update() calls so far (scans seen)
+        # Clusters of every update and their parents (mcl.smooth), for the smoothed path.
+        self.genealogy: list[GenealogyStep] = []
+        self._ancestor_labels: np.ndarray | None = None  # cluster of each particle's ancestor
 
     def _moved(self, odom: F64) -> bool:
         assert self.odom_ref is not None
@@ -340,11 +345,13 @@ class ParticleFilter:
             est, labels, n_labels = estimate_pose_labelled(
                 p.x, p.y, p.theta, w, self.config.estimator
             )
+            self._record_genealogy(p, w, labels, n_labels)
             if self.policy(state):
                 p, n_injected, n_kept = self._resample(p, w, labels, n_labels)
                 resampled = True
             else:
                 self.injected = np.zeros(len(p), dtype=np.bool_)
+                self._ancestor_labels = labels
             self.particles = p
         else:
             assert self.last_estimate is not None and self.last_odom is not None
@@ -371,7 +378,18 @@ class ParticleFilter:
         )  # fmt: skip
         self.last_estimate = est
         self.last_odom = odom.copy()
+        self.n_scans += 1
         return est
+
+    def _record_genealogy(self, p: Particles, w: F64, labels: np.ndarray, n_labels: int) -> None:
+        """Append this update's cluster means, weights and parents (mcl.smooth)."""
+        means, cw = cluster_means(p.x, p.y, p.theta, w, labels, n_labels)
+        anc = self._ancestor_labels
+        if anc is not None and anc.shape[0] == len(p):
+            parents = cluster_parents(labels, anc, w, n_labels)
+        else:
+            parents = np.full(n_labels, -1, dtype=np.int64)
+        self.genealogy.append(GenealogyStep(self.n_scans, means, cw, parents))
 
     def _resample(
         self, p: Particles, w: F64, labels: np.ndarray, n_labels: int
@@ -421,6 +439,7 @@ class ParticleFilter:
                 ancestors, p.log_w, labels, n_labels, h, self.resample, rng
             )
             n_kept = int(np.unique(labels[ancestors[before:]]).shape[0])
+        anc_labels = labels[ancestors]
         new = Particles(
             np.ascontiguousarray(p.x[ancestors]),
             np.ascontiguousarray(p.y[ancestors]),
@@ -441,7 +460,9 @@ class ParticleFilter:
                 ),
             )
             injected = np.concatenate([injected, np.ones(n_inject, dtype=np.bool_)])
+            anc_labels = np.concatenate([anc_labels, np.full(n_inject, -1, dtype=np.int64)])
         self.injected = injected
+        self._ancestor_labels = anc_labels
         return new, n_inject, n_kept
 
     def scan_agreement(self, pose: F64, scan: Scan) -> float:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -24,6 +24,7 @@ from mcl.filter import (
 from mcl.models import Admissible, BeamModel, LikelihoodFieldModel
 from mcl.raycast import RangeTable, make_caster, prepare_ray_map
 from mcl.sensor import ScanGeometry
+from mcl.smooth import final_candidates, smoothed_poses
 from mcl.types import B1, F64, I64, OccupancyGrid, ScanSequence
 
 
@@ -111,7 +112,9 @@ class RunResult:
     ``converged``, ``updated``, ``resampled``, ``zero_likelihood`` bool (S,); ``ess``,
     ``n_particles``, ``spread_m``, ``scan_agreement``, ``odometry_jump_m``, ``cluster_weight``,
     ``compute_ms`` float64 (S,). ``converged_index`` is the first scan from which the filter
-    stays converged to the end (-1 if never).
+    stays converged to the end (-1 if never). ``smoothed_pose`` (S, 3): the offline
+    path-space estimate, the most likely ancestral path of a final cluster (mcl.smooth).
+    ``online_pose`` (S, 3) is set by ``smoothed_view`` (the filtered estimate it replaced).
     """
 
     t_ns: I64
@@ -131,6 +134,8 @@ class RunResult:
     seed: int
     filter_seconds: float
     recovery: RecoverySeries | None = None
+    smoothed_pose: F64 | None = None
+    online_pose: F64 | None = None
 
     @property
     def converged_index(self) -> int:
@@ -143,6 +148,63 @@ class RunResult:
 
 
 StepCallback = Callable[[int, ParticleFilter, Estimate], None]
+
+
+SMOOTH_CANDIDATES = 24
+
+
+def best_smoothed_path(pf: ParticleFilter, scans: ScanSequence, ranges_m: F64) -> F64:
+    """Return float64 (S, 3): the most likely ancestral path among the final hypotheses.
+
+    Each of the last update's ``SMOOTH_CANDIDATES`` heaviest clusters is traced back along
+    the genealogy (mcl.smooth.smoothed_poses), and the path whose poses explain all the scans
+    best under the filter's own sensor model (the sum of its log-likelihoods) is returned:
+    the maximum of p(z_1:T | x_0:T) over the candidate paths. This offline decision between
+    aliased basins uses the whole log's evidence, which the online weights, tempered anew at
+    every scan, keep close (on robotdata1 the heaviest final cluster can be the path that
+    explains the log 40-340 nats worse than a kept rival).
+    """
+    s = len(scans)
+    odom = np.asarray(scans.odom, dtype=np.float64)
+    cands = final_candidates(pf.genealogy, SMOOTH_CANDIDATES)
+    if cands.shape[0] <= 1:
+        return smoothed_poses(pf.genealogy, odom, s)
+    paths = np.stack([smoothed_poses(pf.genealogy, odom, s, int(c)) for c in cands])  # (C, S, 3)
+    score = np.zeros(cands.shape[0])
+    for i in range(s):  # one sensor call per scan for all candidate paths
+        p = Particles(
+            np.ascontiguousarray(paths[:, i, 0]), np.ascontiguousarray(paths[:, i, 1]),
+            np.ascontiguousarray(paths[:, i, 2]), np.zeros(cands.shape[0]),
+        )  # fmt: skip
+        ll = pf.sensor.log_likelihood(p, Scan(ranges_m[i], scans.laser_offset[i]), True)
+        score += np.where(np.isfinite(ll), ll, -1e6)
+    best: F64 = paths[int(np.argmax(score))]
+    return best
+
+
+def smoothed_view(result: RunResult, scans: ScanSequence, agreement: AgreementMap,
+                  tolerance_m: float) -> RunResult:  # fmt: skip
+    """Return ``result`` with the smoothed path as its estimate (offline output).
+
+    ``pose``, ``scan_agreement`` and ``odometry_jump_m`` become the smoothed path's (the
+    agreement and the jumps recomputed as the filter computes them), ``online_pose`` keeps the
+    filtered estimate; the convergence flags and every filter signal stay the filter's.
+    """
+    from mcl.metrics import odometry_jumps_m, scan_agreement_many
+
+    if result.smoothed_pose is None:
+        return result
+    pose = np.ascontiguousarray(result.smoothed_pose, dtype=np.float64)
+    ag = scan_agreement_many(
+        pose, np.ascontiguousarray(scans.laser_offset, dtype=np.float64),
+        scans.beam_angles_rad(), np.ascontiguousarray(scans.ranges_m, dtype=np.float64),
+        float(scans.range_max_m), agreement.occupied, agreement.resolution_m,
+        agreement.origin_x_m, agreement.origin_y_m, float(tolerance_m),
+    )  # fmt: skip
+    jumps = odometry_jumps_m(pose, np.ascontiguousarray(scans.odom, dtype=np.float64))
+    return replace(
+        result, pose=pose, scan_agreement=ag, odometry_jump_m=jumps, online_pose=result.pose
+    )
 
 
 def run_filter(
@@ -201,10 +263,12 @@ def run_filter(
         if on_step is not None:
             on_step(i, pf, est)
     total = time.perf_counter() - t_start
+    smoothed = best_smoothed_path(pf, scans, ranges)
     return RunResult(
         t_ns=scans.t_ns.copy(), pose=pose, cov=cov, converged=flags[0], updated=flags[1],
         resampled=flags[2], zero_likelihood=flags[3], ess=vals[0], n_particles=n_part,
         spread_m=vals[1], scan_agreement=vals[2], odometry_jump_m=vals[3],
         cluster_weight=vals[4], compute_ms=vals[6], seed=int(seed), filter_seconds=total,
         recovery=RecoverySeries(counts[0], rec[0], rec[1], counts[1], rec[2]),
+        smoothed_pose=smoothed,
     )  # fmt: skip

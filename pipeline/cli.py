@@ -157,6 +157,16 @@ def run(
     odom_topic: Annotated[
         str, typer.Option("--odom-topic", help="Odometry topic of an input MCAP.")
     ] = "/odom",
+    estimate: Annotated[
+        str,
+        typer.Option(
+            "--estimate",
+            metavar="smoothed|online",
+            help="The estimate the outputs and the verdict use: 'smoothed' (offline: the most "
+            "likely ancestral path of a final hypothesis, no basin flips) or 'online' (the "
+            "filter's heaviest cluster at each scan).",
+        ),
+    ] = "smoothed",
     require_localized: Annotated[
         bool,
         typer.Option(
@@ -183,7 +193,13 @@ def run(
                 record=not no_recording, max_recorded_particles=max_recorded_particles,
                 initial_pose=initial_pose, progress=progress,
             )  # fmt: skip
-        from pipeline.run import RunOptions, console_progress, parse_pose, parse_scan_range
+        from pipeline.run import (
+            RunOptions,
+            console_progress,
+            parse_estimate,
+            parse_pose,
+            parse_scan_range,
+        )
         from pipeline.run import run as run_mcl
 
         options = RunOptions(
@@ -203,6 +219,7 @@ def run(
             expected_ranges=expected_ranges,
             initial_pose=parse_pose(initial_pose) if initial_pose is not None else None,
             scans=parse_scan_range(scans) if scans is not None else None,
+            estimate=parse_estimate(estimate),
         )
         with console_progress(progress) as report:
             outcome = run_mcl(options, report)

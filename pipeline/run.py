@@ -38,6 +38,7 @@ DEFAULT_MAX_RECORDED_PARTICLES = 2000
 LOCALIZED_MIN_AGREEMENT = 0.85
 LOCALIZED_LAST_FRACTION = 0.8
 LOCALIZED_MAX_JUMP_M = 0.5
+ESTIMATES = ("smoothed", "online")
 _MCAP_MAGIC = b"\x89MCAP"
 _TABLE_MAX_RANGE_M = 655.0  # uint16 centimetres
 
@@ -67,6 +68,13 @@ class RunOptions:
     scans: tuple[int, int | None] | None = None
     cache_dir: Path | None = None
     config: FilterConfig | None = None  # programmatic callers: used instead of config_path
+    # "smoothed": the offline estimate, the most likely ancestral path of a final hypothesis
+    # (mcl.smooth); "online": the filter's heaviest cluster at each scan.
+    estimate: str = "smoothed"
+
+    def __post_init__(self) -> None:
+        if self.estimate not in ESTIMATES:
+            raise ValueError(f"estimate must be one of {ESTIMATES}, got {self.estimate!r}")
 
 
 @dataclass(frozen=True)
@@ -166,6 +174,13 @@ def parse_pose(text: str) -> tuple[float, float, float]:
     if len(values) != 3 or not all(math.isfinite(v) for v in values):
         raise InputError("--initial-pose", f"expected X,Y,THETA (m, m, rad), got {text!r}")
     return (values[0], values[1], values[2])
+
+
+def parse_estimate(text: str) -> str:
+    """Return the --estimate choice ("smoothed" or "online")."""
+    if text not in ESTIMATES:
+        raise InputError("--estimate", f"expected one of {', '.join(ESTIMATES)}, got {text!r}")
+    return text
 
 
 def load_input(
@@ -394,7 +409,7 @@ def prepare(
 
 def run(options: RunOptions, progress: Progress | None = None) -> RunOutcome:
     """Run MCL on ``options.input`` and write the requested outputs; return what it produced."""
-    from mcl.localize import run_filter
+    from mcl.localize import run_filter, smoothed_view
     from pipeline.config import render_config
     from recordings.particles import ParticleHistory
 
@@ -444,6 +459,9 @@ def run(options: RunOptions, progress: Progress | None = None) -> RunOutcome:
         t = time.perf_counter()
         result = run_filter(scans, pm, cfg, options.seed, initial_pose=initial, on_step=on_step)
         filter_wall = time.perf_counter() - t
+        online_verdict = localization_verdict(result)
+        if options.estimate == "smoothed":
+            result = smoothed_view(result, scans, pm.agreement, cfg.agreement_tolerance_m)
         timings.filter = float(result.compute_ms.sum()) / 1e3
         timings.step_hooks = hook_seconds
         timings.filter_setup = max(0.0, filter_wall - timings.filter - hook_seconds)
@@ -512,6 +530,12 @@ def run(options: RunOptions, progress: Progress | None = None) -> RunOutcome:
     if options.summary_json is not None:
         outputs["summary"] = options.summary_json
     summary = build_summary(loaded, cfg, options.seed, result, timings, outputs)
+    summary["estimate"] = options.estimate
+    online_pose = result.online_pose if result.online_pose is not None else result.pose
+    keys = ("localized", "n_jumps", "max_jump_m", "scan_agreement_median_last80")
+    summary["online"] = {k: online_verdict[k] for k in keys}
+    final_online = [float(v) for v in online_pose[-1]] if len(online_pose) else []
+    summary["online"]["final_pose"] = final_online
     if options.summary_json is not None:
         _write_json(options.summary_json, summary)
     return RunOutcome(loaded, cfg, result, summary, timings, outputs)

@@ -7,7 +7,9 @@ timestamp when the log is stamped in Unix time). Entities, in map coordinates (m
 - ``world/map``: the occupancy map as an image, scaled by a static transform (static);
 - ``world/particles``: the particle cloud of each step, thinned, coloured by relative mass;
 - ``world/estimate``: the pose (``/heading`` arrow, ``/covariance`` 2-sigma ellipse) and
-  ``/trajectory`` (the path so far);
+  ``/trajectory`` (the path so far): the run's estimate, by default the smoothed (offline)
+  one; ``world/online_estimate``: the filter's heaviest cluster at each step, when the
+  estimate is the smoothed one (where they differ, the filter was between basins);
 - ``world/scan/end_points``: the scan drawn from the estimate, class ids hit / short / max /
   unexplained (``world/scan`` holds the annotation context); ``world/scan/expected``: the
   ray-cast expected end points (optional);
@@ -15,8 +17,9 @@ timestamp when the log is stamped in Unix time). Entities, in map coordinates (m
 - ``metrics/*``: ESS, particle count, position spread, scan agreement, compute ms per step;
 - ``info``: a markdown panel with the log, seed, parameters and results.
 
-The map view is Rerun's 2D view: +x to the right and +y *down* the screen (image convention),
-so a counter-clockwise heading turns clockwise on screen.
+Rerun's 2D view draws +y *down* the screen (image convention); ``log_world_frame`` flips
+``world`` so that the map's +y points up and counter-clockwise headings turn counter-clockwise
+on screen.
 """
 
 from __future__ import annotations
@@ -411,6 +414,11 @@ def _log_all(
         static=True,
     )
     rec.log(
+        "world/online_estimate",
+        rr.Points2D.from_fields(radii=-3.0, draw_order=29.0, colors=[(235, 235, 235)]),
+        static=True,
+    )
+    rec.log(
         "world/dead_reckoning",
         rr.LineStrips2D.from_fields(radii=-1.5, draw_order=15.0, colors=[(0, 190, 255)]),
         static=True,
@@ -474,6 +482,12 @@ def _log_all(
             indexes=_time_columns(result.t_ns[rows], rows),
             columns=rr.LineStrips2D.columns(strips=paths),
         )
+        if result.online_pose is not None:
+            rec.send_columns(
+                "world/online_estimate",
+                indexes=times,
+                columns=rr.Points2D.columns(positions=result.online_pose[:, :2]),
+            )
 
         # --- dead reckoning -----------------------------------------------------------------
         first, dr = dead_reckoning(scans.odom, pose, result.converged)
