@@ -108,7 +108,8 @@ class RecoverySeries:
 class RunResult:
     """Per-scan results of a run, struct of arrays over S scans.
 
-    ``pose`` (S, 3) heaviest-cluster estimate x_m, y_m, theta_rad, ``cov`` (S, 3, 3);
+    ``pose`` (S, 3) the estimate x_m, y_m, theta_rad (the filter's heaviest cluster; the
+    smoothed path after ``smoothed_view``), ``cov`` (S, 3, 3) the heaviest cluster's;
     ``converged``, ``updated``, ``resampled``, ``zero_likelihood`` bool (S,); ``ess``,
     ``n_particles``, ``spread_m``, ``scan_agreement``, ``odometry_jump_m``, ``cluster_weight``,
     ``compute_ms`` float64 (S,). ``converged_index`` is the first scan from which the filter
@@ -262,8 +263,8 @@ def run_filter(
         vals[6, i] = (time.perf_counter() - t0) * 1e3
         if on_step is not None:
             on_step(i, pf, est)
-    total = time.perf_counter() - t_start
     smoothed = best_smoothed_path(pf, scans, ranges)
+    total = time.perf_counter() - t_start  # the updates and the smoothing
     return RunResult(
         t_ns=scans.t_ns.copy(), pose=pose, cov=cov, converged=flags[0], updated=flags[1],
         resampled=flags[2], zero_likelihood=flags[3], ess=vals[0], n_particles=n_part,
