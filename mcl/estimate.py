@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from mcl.types import F64
 
@@ -56,34 +56,25 @@ class Estimate:
         return float(math.sqrt(max(float(ev[-1]), 0.0)))
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def weighted_mean_cov(
     x: F64, y: F64, theta: F64, w: F64, mask: np.ndarray
 ) -> tuple[F64, F64, float]:
-    """Return (mean (3,), covariance (3, 3), weight sum) of masked particles, circular heading.
-
-    The per-particle trigonometry runs in parallel, the sums in index order on one thread, so
-    the result is the same bit for bit at any thread count.
-    """
-    n = x.shape[0]
-    c = np.empty(n)
-    s = np.empty(n)
-    for i in prange(n):
-        c[i] = math.cos(theta[i])
-        s[i] = math.sin(theta[i])
+    """Return (mean (3,), covariance (3, 3), weight sum) of masked particles, circular heading."""
     sw = 0.0
     mx = 0.0
     my = 0.0
     mc = 0.0
     ms = 0.0
+    n = x.shape[0]
     for i in range(n):
         if mask[i]:
             wi = w[i]
             sw += wi
             mx += wi * x[i]
             my += wi * y[i]
-            mc += wi * c[i]
-            ms += wi * s[i]
+            mc += wi * math.cos(theta[i])
+            ms += wi * math.sin(theta[i])
     mean = np.zeros(3)
     cov = np.zeros((3, 3))
     if sw <= 0.0:
@@ -91,18 +82,12 @@ def weighted_mean_cov(
     mean[0] = mx / sw
     mean[1] = my / sw
     mean[2] = math.atan2(ms, mc)
-    m0 = mean[0]
-    m1 = mean[1]
-    m2 = mean[2]
-    d2s = np.empty(n)
-    for i in prange(n):
-        d2s[i] = (theta[i] - m2 + math.pi) % (2.0 * math.pi) - math.pi
     for i in range(n):
         if mask[i]:
             wi = w[i] / sw
-            d0 = x[i] - m0
-            d1 = y[i] - m1
-            d2 = d2s[i]
+            d0 = x[i] - mean[0]
+            d1 = y[i] - mean[1]
+            d2 = (theta[i] - mean[2] + math.pi) % (2.0 * math.pi) - math.pi
             cov[0, 0] += wi * d0 * d0
             cov[0, 1] += wi * d0 * d1
             cov[0, 2] += wi * d0 * d2

@@ -11,7 +11,7 @@ import math
 from collections.abc import Callable
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from mcl.types import F64, I64
 
@@ -113,31 +113,28 @@ def normalized_weights(log_w: F64) -> tuple[F64, float]:
     return w / s, mx + float(np.log(s))
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def tempered_ess(log_w: F64, ll: F64, scale: float) -> float:
     """Return the ESS of weights proportional to exp(log_w + scale * ll), log_w and ll (N,).
 
-    The exponentials are computed in parallel, the sums in index order on one thread, so the
-    result is the same bit for bit at any thread count.
+    Serial on purpose: the bisection calls it ~30 times per update, and with the workqueue
+    threading layer the mcl CLI uses, a parallel region per call cost more than it saved (the
+    default robotdata1 run took 16.5 s of filter time instead of about 8 s).
     """
     n = log_w.shape[0]
-    v = np.empty(n)
-    for i in prange(n):
-        v[i] = log_w[i] + scale * ll[i]
     mx = -np.inf
     for i in range(n):
-        if v[i] > mx:
-            mx = v[i]
+        v = log_w[i] + scale * ll[i]
+        if v > mx:
+            mx = v
     if not np.isfinite(mx):
         return 0.0
-    e = np.empty(n)
-    for i in prange(n):
-        e[i] = math.exp(v[i] - mx)
     s1 = 0.0
     s2 = 0.0
     for i in range(n):
-        s1 += e[i]
-        s2 += e[i] * e[i]
+        e = math.exp(log_w[i] + scale * ll[i] - mx)
+        s1 += e
+        s2 += e * e
     return s1 * s1 / s2
 
 

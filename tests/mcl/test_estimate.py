@@ -152,7 +152,7 @@ def test_labelled_estimate_returns_the_clusters_it_used() -> None:
 
 
 def test_weighted_mean_cov_is_the_same_at_any_thread_count() -> None:
-    """Parallel trigonometry, serial sums: bit-identical with 1 and 2 threads."""
+    """The same bits with 1 and 2 Numba threads."""
     import numba
 
     rng = np.random.default_rng(11)
