@@ -119,7 +119,7 @@ def tempered_ess(log_w: F64, ll: F64, scale: float) -> float:
 
     Serial on purpose: the bisection calls it ~30 times per update, and with the workqueue
     threading layer the mcl CLI uses, a parallel region per call cost more than it saved (the
-    default robotdata1 run took 16.5 s of filter time instead of about 8 s).
+    default robotdata1 run took 16.5 s of filter time instead of 8.2-9.0 s serial).
     """
     n = log_w.shape[0]
     mx = -np.inf
