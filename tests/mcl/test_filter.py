@@ -544,6 +544,22 @@ def test_robotdata1_agreement_reaches_the_target(smoke_run: RunResult) -> None:
     assert float(np.nanmedian(smoke_run.scan_agreement[-50:])) >= TARGET_AGREEMENT
 
 
+def test_robotdata1_smoothed_path_follows_the_odometry(
+    smoke_run: RunResult, robotdata1: WeanLog
+) -> None:
+    """The smoothed path is finite and, once the online filter has converged, moves as the
+    odometry says (no jump over 0.5 m) and ends where the online estimate ends."""
+    from mcl.metrics import odometry_jumps_m
+
+    sm = smoke_run.smoothed_pose
+    assert sm is not None and sm.shape == smoke_run.pose.shape and np.isfinite(sm).all()
+    odom = np.ascontiguousarray(robotdata1.scans.odom[:SMOKE_SCANS], dtype=np.float64)
+    jumps = odometry_jumps_m(np.ascontiguousarray(sm), odom)
+    ci = smoke_run.converged_index
+    assert ci >= 0 and float(jumps[ci + 1 :].max()) <= 0.5
+    assert float(np.hypot(*(sm[-1, :2] - smoke_run.pose[-1, :2]))) < 1.0
+
+
 def test_adaptive_tempering_bounds_the_ess_drop(room_pm: PreparedMap) -> None:
     """A peaked likelihood may shrink the ESS by at most the configured ratio per scan."""
     cfg = FilterConfig(adaptive_tempering_ess_ratio=0.8, n_particles=1000, kld=FIXED)

@@ -96,6 +96,37 @@ def test_summary_json(outcome: pr.RunOutcome) -> None:
     assert "mean scan agreement" in line and "wall time" in line
 
 
+def test_smoothed_estimate_is_the_default_and_online_is_kept(
+    outcome: pr.RunOutcome, small_log: Path
+) -> None:
+    """The outputs carry the smoothed path; the online estimate stays in the result and the
+    summary; --estimate online gives the filter's estimate as the outputs' estimate."""
+    res = outcome.result
+    assert outcome.summary["estimate"] == "smoothed"
+    assert res.smoothed_pose is not None and res.online_pose is not None
+    np.testing.assert_array_equal(res.pose, res.smoothed_pose)
+    online = pr.run(
+        pr.RunOptions(
+            input=str(small_log), config=fast_config(2000), seed=3, record=False,
+            estimate="online",
+        )
+    )  # fmt: skip
+    assert online.summary["estimate"] == "online" and online.result.online_pose is None
+    # The same filter run: its online estimate is what the smoothed run kept.
+    np.testing.assert_array_equal(online.result.pose, res.online_pose)
+    np.testing.assert_array_equal(online.result.smoothed_pose, res.smoothed_pose)
+    for key in ("localized", "n_jumps"):
+        assert outcome.summary["online"][key] == online.summary[key]
+    assert outcome.summary["online"]["final_pose"] == [float(v) for v in res.online_pose[-1]]
+    # The smoothed verdict is judged on the smoothed path: its own agreement and jumps.
+    jumps = pr.localization_verdict(res)["n_jumps"]
+    assert outcome.summary["n_jumps"] == jumps
+    with pytest.raises(InputError, match="--estimate"):
+        pr.parse_estimate("best")
+    with pytest.raises(ValueError, match="estimate"):
+        pr.RunOptions(estimate="best")
+
+
 def decoded(path: Path) -> tuple[Counter[str], dict[str, list[Any]]]:
     counts: Counter[str] = Counter()
     msgs: dict[str, list[Any]] = {}
