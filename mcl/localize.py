@@ -191,18 +191,15 @@ def smoothed_view(result: RunResult, scans: ScanSequence, agreement: AgreementMa
     agreement and the jumps recomputed as the filter computes them), ``online_pose`` keeps the
     filtered estimate; the convergence flags and every filter signal stay the filter's.
     """
-    from mcl.metrics import odometry_jumps_m, scan_agreement_many
+    from mcl.metrics import path_signals
 
     if result.smoothed_pose is None:
         return result
     pose = np.ascontiguousarray(result.smoothed_pose, dtype=np.float64)
-    ag = scan_agreement_many(
-        pose, np.ascontiguousarray(scans.laser_offset, dtype=np.float64),
-        scans.beam_angles_rad(), np.ascontiguousarray(scans.ranges_m, dtype=np.float64),
-        float(scans.range_max_m), agreement.occupied, agreement.resolution_m,
-        agreement.origin_x_m, agreement.origin_y_m, float(tolerance_m),
+    ag, jumps = path_signals(
+        pose, scans, agreement.occupied, agreement.resolution_m, agreement.origin_x_m,
+        agreement.origin_y_m, tolerance_m,
     )  # fmt: skip
-    jumps = odometry_jumps_m(pose, np.ascontiguousarray(scans.odom, dtype=np.float64))
     return replace(
         result, pose=pose, scan_agreement=ag, odometry_jump_m=jumps, online_pose=result.pose
     )

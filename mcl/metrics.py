@@ -23,7 +23,7 @@ from numba import njit, prange
 
 from mcl.motion import compose_delta
 from mcl.sensor import end_point_near_mask
-from mcl.types import B1, F64, I64
+from mcl.types import B1, F64, I64, ScanSequence
 
 __all__ = [
     "AgreementMetrics",
@@ -33,6 +33,7 @@ __all__ = [
     "interpolate_poses",
     "median_pairwise_distance_m",
     "odometry_jumps_m",
+    "path_signals",
     "scan_agreement_many",
     "truth_metrics",
 ]
@@ -266,6 +267,30 @@ def odometry_jumps_m(poses, odom):  # type: ignore[no-untyped-def]
         pred = compose_delta(poses[i - 1], odom[i - 1], odom[i])
         out[i] = math.hypot(poses[i, 0] - pred[0], poses[i, 1] - pred[1])
     return out
+
+
+def path_signals(
+    pose: F64,
+    scans: ScanSequence,
+    occupied: np.ndarray,
+    resolution_m: float,
+    origin_x_m: float,
+    origin_y_m: float,
+    tolerance_m: float,
+) -> tuple[F64, F64]:
+    """Return (scan agreement (S,), odometry jump m (S,)) of poses (S, 3) on ``scans``.
+
+    The filter's per-step health signals, recomputed for any trajectory: ``occupied`` uint8
+    (nx, ny) obstacle grid with its geometry, ``tolerance_m`` the agreement tolerance.
+    """
+    p = np.ascontiguousarray(pose, dtype=np.float64)
+    agreement: F64 = scan_agreement_many(
+        p, np.ascontiguousarray(scans.laser_offset, dtype=np.float64), scans.beam_angles_rad(),
+        np.ascontiguousarray(scans.ranges_m, dtype=np.float64), float(scans.range_max_m),
+        occupied, resolution_m, origin_x_m, origin_y_m, float(tolerance_m),
+    )  # fmt: skip
+    jumps: F64 = odometry_jumps_m(p, np.ascontiguousarray(scans.odom, dtype=np.float64))
+    return agreement, jumps
 
 
 @dataclass(frozen=True)

@@ -113,12 +113,7 @@ def evaluate_log(
     odom_topic: str = "/odom",
 ) -> LogEvaluation:
     """Return the truth-free metrics of the TUM ``estimate`` on ``log`` (name, log or MCAP)."""
-    from mcl.metrics import (
-        agreement_metrics,
-        interpolate_poses,
-        odometry_jumps_m,
-        scan_agreement_many,
-    )
+    from mcl.metrics import agreement_metrics, interpolate_poses, path_signals
     from mcl.raycast import prepare_ray_map
     from pipeline.config import load_config
     from pipeline.run import (
@@ -139,13 +134,10 @@ def evaluate_log(
     if not inside.any():
         raise InputError(estimate, "no estimate lies within the log's scan times")
     ray_map = prepare_ray_map(grid, cfg.occupied_threshold)
-    agreement = scan_agreement_many(
-        np.ascontiguousarray(pose), np.ascontiguousarray(scans.laser_offset),
-        scans.beam_angles_rad(), np.ascontiguousarray(scans.ranges_m, dtype=np.float64),
-        float(scans.range_max_m), ray_map.occupied, ray_map.resolution_m, ray_map.origin_x_m,
+    agreement, jumps = path_signals(
+        pose, scans, ray_map.occupied, ray_map.resolution_m, ray_map.origin_x_m,
         ray_map.origin_y_m, float(cfg.agreement_tolerance_m),
     )  # fmt: skip
-    jumps = odometry_jumps_m(np.ascontiguousarray(pose), np.ascontiguousarray(scans.odom))
     m = agreement_metrics(
         scans.t_ns, agreement, jumps,
         min_agreement=LOCALIZED_MIN_AGREEMENT, last_fraction=LOCALIZED_LAST_FRACTION,
