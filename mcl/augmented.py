@@ -20,7 +20,11 @@ import numpy as np
 class AugmentedParams:
     """Random-particle injection settings (Thrun Table 8.3; AMCL recovery_alpha_*).
 
-    - ``enabled``: inject random particles at resampling when w_fast < w_slow.
+    - ``enabled``: inject random particles at resampling when w_fast < w_slow. Off by
+      default: on the five Wean logs the fit drops as deeply where the map is wrong (people,
+      doors) as after a kidnapping, and the random poses then lure the cloud into look-alike
+      corridors (robotdata2 localized in 0 of 20 seeds with injection, 20 of 20 without).
+      The ``kidnap`` preset (``mcl run --config kidnap``) turns it on.
     - ``alpha_slow``: smoothing rate of the long-term average w_slow (alpha_slow, Table 8.3).
     - ``alpha_fast``: smoothing rate of the short-term average w_fast (alpha_fast >> alpha_slow).
     - ``dead_zone``: no injection while w_fast / w_slow stays above this ratio, so ordinary
@@ -29,20 +33,30 @@ class AugmentedParams:
     - ``pool_particles``: at share q, about q x max(pool_particles, N) random particles join
       the N resampled ones (count). A cloud shrunk by KLD-sampling to a few thousand would
       otherwise inject too few to find a kidnapped robot in a building-sized map.
+    - ``min_share``: the injected share is at least this once the averages have begun (a
+      constant trickle of random poses, as in the original MCL of Fox et al. 1999): where the
+      wrong place looks like the right one, a kidnapping lowers w_fast too little to pass
+      the dead zone, and only poses tried at random find the robot again.
+    - ``start_when_converged``: begin both averages at the filter's first converged update
+      (bool). Averages begun during global localization remember its poor fit for about
+      1 / alpha_slow updates, so w_slow sits below the tracking level and a kidnapping goes
+      unnoticed for longer (or, where the wrong place looks alike, for good).
     """
 
-    enabled: bool = True
+    enabled: bool = False
     alpha_slow: float = 0.001
     alpha_fast: float = 0.03
     dead_zone: float = 0.5
     max_share: float = 0.5
     pool_particles: int = 20_000
+    min_share: float = 0.0
+    start_when_converged: bool = False
 
     def __post_init__(self) -> None:
         if not 0 < self.alpha_slow < self.alpha_fast <= 1:
             raise ValueError("need 0 < alpha_slow < alpha_fast <= 1")
-        if not 0 < self.dead_zone <= 1 or not 0 <= self.max_share <= 1:
-            raise ValueError("need 0 < dead_zone <= 1 and 0 <= max_share <= 1")
+        if not 0 < self.dead_zone <= 1 or not 0 <= self.min_share <= self.max_share <= 1:
+            raise ValueError("need 0 < dead_zone <= 1 and 0 <= min_share <= max_share <= 1")
         if self.pool_particles < 0:
             raise ValueError("pool_particles must be >= 0")
 
@@ -69,8 +83,8 @@ class AugmentedState:
             return 0.0
         ratio = math.exp(min(self.log_w_fast - self.log_w_slow, 0.0))
         if ratio >= params.dead_zone:
-            return 0.0
-        return min(1.0 - ratio, params.max_share)
+            return params.min_share
+        return max(min(1.0 - ratio, params.max_share), params.min_share)
 
 
 def _ema(log_avg: float, log_x: float, alpha: float) -> float:

@@ -26,7 +26,7 @@ from mcl.resample import (
     normalized_weights,
 )
 from mcl.sensor import BeamModelParams, LikelihoodFieldParams, end_point_near_mask
-from mcl.smooth import GenealogyStep, cluster_means, cluster_parents
+from mcl.smooth import GenealogyStep, SmoothingParams, cluster_means, cluster_parents
 from mcl.types import B1, F64, OccupancyGrid
 
 
@@ -124,9 +124,10 @@ class FilterConfig:
     - ``agreement_tolerance_m``: scan agreement counts end points within this of an obstacle.
     - ``hypotheses``: keep the heaviest clusters alive through resampling (mcl.hypotheses).
     - ``augmented``: random-particle injection of augmented MCL (mcl.augmented).
+    - ``smoothing``: how the offline estimate picks its path (mcl.smooth, mcl.localize).
     """
 
-    n_particles: int = 30_000
+    n_particles: int = 100_000
     sensor_model: str = "beam"
     ray_caster: str = "table"
     occupied_threshold: float = 0.35
@@ -144,6 +145,7 @@ class FilterConfig:
     kld: KldParams = field(default_factory=KldParams)
     hypotheses: HypothesisParams = field(default_factory=HypothesisParams)
     augmented: AugmentedParams = field(default_factory=AugmentedParams)
+    smoothing: SmoothingParams = field(default_factory=SmoothingParams)
 
     def __post_init__(self) -> None:
         if self.n_particles < 1:
@@ -332,7 +334,9 @@ class ParticleFilter:
                     post = np.where(alive, post, -np.inf)
                 log_w = post - normalized_weights(post)[1]
                 log_w = np.where(np.isfinite(log_w), log_w, -1e300)
-                if self.config.augmented.enabled:
+                aug_params = self.config.augmented
+                if aug_params.enabled and (converged or not aug_params.start_when_converged
+                                           or self.augmented.log_w_slow is not None):
                     # Weighted-average likelihood of the scan (Table 8.3 line 6), per measurement.
                     log_avg = normalized_weights(np.where(alive, p.log_w + ll, -np.inf))[1]
                     per = log_avg * nats_per_measurement(self.sensor, scan)
@@ -345,9 +349,9 @@ class ParticleFilter:
             est, labels, n_labels = estimate_pose_labelled(
                 p.x, p.y, p.theta, w, self.config.estimator
             )
-            self._record_genealogy(p, w, labels, n_labels)
+            means = self._record_genealogy(p, w, labels, n_labels)
             if self.policy(state):
-                p, n_injected, n_kept = self._resample(p, w, labels, n_labels)
+                p, n_injected, n_kept = self._resample(p, w, labels, n_labels, means)
                 resampled = True
             else:
                 self.injected = np.zeros(len(p), dtype=np.bool_)
@@ -381,8 +385,9 @@ class ParticleFilter:
         self.n_scans += 1
         return est
 
-    def _record_genealogy(self, p: Particles, w: F64, labels: np.ndarray, n_labels: int) -> None:
-        """Append this update's cluster means, weights and parents (mcl.smooth)."""
+    def _record_genealogy(self, p: Particles, w: F64, labels: np.ndarray, n_labels: int) -> F64:
+        """Append this update's cluster means, weights and parents (mcl.smooth); return the
+        means (n_labels, 3)."""
         means, cw = cluster_means(p.x, p.y, p.theta, w, labels, n_labels)
         anc = self._ancestor_labels
         if anc is not None and anc.shape[0] == len(p):
@@ -390,13 +395,15 @@ class ParticleFilter:
         else:
             parents = np.full(n_labels, -1, dtype=np.int64)
         self.genealogy.append(GenealogyStep(self.n_scans, means, cw, parents))
+        return means
 
     def _resample(
-        self, p: Particles, w: F64, labels: np.ndarray, n_labels: int
+        self, p: Particles, w: F64, labels: np.ndarray, n_labels: int, means: F64 | None = None
     ) -> tuple[Particles, int, int]:
         """Return (resampled particles, number injected, clusters kept).
 
-        ``labels`` (N,) and ``n_labels`` are the estimator's clusters of ``p`` (cluster_labels).
+        ``labels`` (N,) and ``n_labels`` are the estimator's clusters of ``p`` (cluster_labels),
+        ``means`` (n_labels, 3) their weighted mean poses (for distinct kept hypotheses).
 
         The count is N, or KLD-sized (Fox 2003) when enabled; the heaviest clusters are topped
         up to keep their hypotheses (mcl.hypotheses); when augmented MCL asks for a share q
@@ -436,7 +443,7 @@ class ParticleFilter:
         if h.enabled:
             before = ancestors.shape[0]
             ancestors, log_w = keep_hypotheses(
-                ancestors, p.log_w, labels, n_labels, h, self.resample, rng
+                ancestors, p.log_w, labels, n_labels, h, self.resample, rng, means
             )
             n_kept = int(np.unique(labels[ancestors[before:]]).shape[0])
         anc_labels = labels[ancestors]

@@ -23,7 +23,7 @@ from mcl.filter import (
 )
 from mcl.models import Admissible, BeamModel, LikelihoodFieldModel
 from mcl.raycast import RangeTable, make_caster, prepare_ray_map
-from mcl.sensor import ScanGeometry
+from mcl.sensor import LikelihoodFieldParams, ScanGeometry
 from mcl.smooth import final_candidates, smoothed_poses
 from mcl.types import B1, F64, I64, OccupancyGrid, ScanSequence
 
@@ -151,23 +151,39 @@ class RunResult:
 StepCallback = Callable[[int, ParticleFilter, Estimate], None]
 
 
-SMOOTH_CANDIDATES = 24
+def path_scorer(pm: PreparedMap, config: FilterConfig, sensor: SensorLike,
+                geometry: ScanGeometry) -> SensorLike:  # fmt: skip
+    """Return the model that ranks candidate paths (``config.smoothing.score``)."""
+    sp = config.smoothing
+    if sp.score == "filter":
+        return sensor
+    params = LikelihoodFieldParams(
+        z_hit=1.0 - sp.z_rand, z_rand=sp.z_rand, sigma_hit_m=sp.sigma_hit_m,
+        max_distance_m=sp.max_distance_m, beam_step=sp.beam_step, tempering=1.0,
+    )  # fmt: skip
+    a = pm.agreement
+    return LikelihoodFieldModel(
+        params, geometry, pm.admissible, a.dist_m, a.resolution_m, a.origin_x_m, a.origin_y_m
+    )
 
 
-def best_smoothed_path(pf: ParticleFilter, scans: ScanSequence, ranges_m: F64) -> F64:
+def best_smoothed_path(
+    pf: ParticleFilter, scans: ScanSequence, ranges_m: F64, scorer: SensorLike | None = None
+) -> F64:
     """Return float64 (S, 3): the most likely ancestral path among the final hypotheses.
 
-    Each of the last update's ``SMOOTH_CANDIDATES`` heaviest clusters is traced back along
-    the genealogy (mcl.smooth.smoothed_poses), and the path whose poses explain all the scans
-    best under the filter's own sensor model (the sum of its log-likelihoods) is returned:
-    the maximum of p(z_1:T | x_0:T) over the candidate paths. This offline decision between
-    aliased basins uses the whole log's evidence, which the online weights, tempered anew at
-    every scan, keep close (on robotdata1 the heaviest final cluster can be the path that
-    explains the log 40-340 nats worse than a kept rival).
+    Each of the last update's ``config.smoothing.candidates`` heaviest clusters is traced back
+    along the genealogy (mcl.smooth.smoothed_poses), and the path whose poses explain all the
+    scans best under ``scorer`` (default: the filter's own sensor model; the sum of its
+    log-likelihoods) is returned: the maximum of p(z_1:T | x_0:T) over the candidate paths.
+    This offline decision between aliased basins uses the whole log's evidence, which the
+    online weights, tempered anew at every scan, keep close (on robotdata1 the heaviest final
+    cluster can be the path that explains the log 40-340 nats worse than a kept rival).
     """
     s = len(scans)
     odom = np.asarray(scans.odom, dtype=np.float64)
-    cands = final_candidates(pf.genealogy, SMOOTH_CANDIDATES)
+    model = pf.sensor if scorer is None else scorer
+    cands = final_candidates(pf.genealogy, pf.config.smoothing.candidates)
     if cands.shape[0] <= 1:
         return smoothed_poses(pf.genealogy, odom, s)
     paths = np.stack([smoothed_poses(pf.genealogy, odom, s, int(c)) for c in cands])  # (C, S, 3)
@@ -177,7 +193,7 @@ def best_smoothed_path(pf: ParticleFilter, scans: ScanSequence, ranges_m: F64) -
             np.ascontiguousarray(paths[:, i, 0]), np.ascontiguousarray(paths[:, i, 1]),
             np.ascontiguousarray(paths[:, i, 2]), np.zeros(cands.shape[0]),
         )  # fmt: skip
-        ll = pf.sensor.log_likelihood(p, Scan(ranges_m[i], scans.laser_offset[i]), True)
+        ll = model.log_likelihood(p, Scan(ranges_m[i], scans.laser_offset[i]), True)
         score += np.where(np.isfinite(ll), ll, -1e6)
     best: F64 = paths[int(np.argmax(score))]
     return best
@@ -260,7 +276,7 @@ def run_filter(
         vals[6, i] = (time.perf_counter() - t0) * 1e3
         if on_step is not None:
             on_step(i, pf, est)
-    smoothed = best_smoothed_path(pf, scans, ranges)
+    smoothed = best_smoothed_path(pf, scans, ranges, path_scorer(pm, config, sensor, geometry))
     total = time.perf_counter() - t_start  # the updates and the smoothing
     return RunResult(
         t_ns=scans.t_ns.copy(), pose=pose, cov=cov, converged=flags[0], updated=flags[1],

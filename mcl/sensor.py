@@ -34,14 +34,22 @@ class BeamModelParams:
     - ``tempering``: exponent applied to the product of beam likelihoods (1 = plain Bayes;
       smaller flattens the posterior so one ambiguous scan cannot collapse the cloud).
     - ``table_resolution_m``: bin width of the tabulated log p(z | z*) used by the fast path.
+
+    The defaults are the median, rounded, of what ``mcl calibrate`` (EM, Table 6.2) learned on
+    the five Wean logs (README, Calibration): z_hit 0.88, z_short 0.005, z_max 0.02, z_rand
+    0.09, sigma_hit 0.52 m. EM drove lambda_short to its floor on four logs (hardly any
+    reading falls short there), so it keeps the hand-set 0.1 1/m; with z_short 0.005 it
+    barely matters. The hand-set model it replaced (0.7 / 0.1 / 0.05 / 0.15, 0.5 m) left the
+    seeds of robotdata2 and robotdata3 in two aliased paths (16 and 15 of 20 agreeing); each
+    log's calibrated model made all 20 agree.
     """
 
-    z_hit: float = 0.7
-    z_short: float = 0.1
-    z_max: float = 0.05
-    z_rand: float = 0.15
-    sigma_hit_m: float = 0.5
-    sigma_hit_global_m: float = 0.5
+    z_hit: float = 0.88
+    z_short: float = 0.005
+    z_max: float = 0.02
+    z_rand: float = 0.09
+    sigma_hit_m: float = 0.52
+    sigma_hit_global_m: float = 0.52
     lambda_short_per_m: float = 0.1
     beam_step: int = 2
     tempering: float = 0.1

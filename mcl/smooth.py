@@ -24,6 +24,43 @@ import numpy as np
 from mcl.motion import compose_delta
 from mcl.types import F64, I64
 
+SMOOTH_SCORES = ("end_point", "filter")
+
+
+@dataclass(frozen=True)
+class SmoothingParams:
+    """How the offline estimate picks one ancestral path among the final hypotheses.
+
+    - ``candidates``: how many of the last update's heaviest clusters are traced back (count).
+    - ``score``: "end_point" compares the candidate paths by their log-likelihood over all
+      scans under a sharp likelihood field (Thrun Table 6.3; the settings below, untempered);
+      "filter" under the filter's own sensor model. The filter's model is broad and tempered
+      on purpose, so that few particles survive unmodelled clutter; between a handful of whole
+      paths it can prefer the roughly aligned one (on robotdata3 seed 0 by 640 nats a path
+      whose scans match the walls worse: scan agreement 0.937 against 0.967, and 31,700
+      nats worse under this end-point model).
+    - ``sigma_hit_m``: std of the end-point model's Gaussian on the end point's distance to
+      the nearest obstacle (m).
+    - ``max_distance_m``: end point distances beyond this are clamped (m).
+    - ``z_rand``: weight of the end-point model's uniform component (z_hit = 1 - z_rand).
+    - ``beam_step``: use every beam_step-th beam for the score (count).
+    """
+
+    candidates: int = 24
+    score: str = "end_point"
+    sigma_hit_m: float = 0.1
+    max_distance_m: float = 1.0
+    z_rand: float = 0.1
+    beam_step: int = 2
+
+    def __post_init__(self) -> None:
+        if self.candidates < 1 or self.beam_step < 1:
+            raise ValueError("candidates and beam_step must be >= 1")
+        if self.score not in SMOOTH_SCORES:
+            raise ValueError(f"unknown smoothing score {self.score!r}; use one of {SMOOTH_SCORES}")
+        if not self.sigma_hit_m > 0 or not self.max_distance_m > 0 or not 0 < self.z_rand < 1:
+            raise ValueError("need sigma_hit_m > 0, max_distance_m > 0 and 0 < z_rand < 1")
+
 
 @dataclass(frozen=True)
 class GenealogyStep:
@@ -135,7 +172,9 @@ def final_candidates(steps: list[GenealogyStep], k: int) -> I64:
 
 
 __all__ = [
+    "SMOOTH_SCORES",
     "GenealogyStep",
+    "SmoothingParams",
     "cluster_means",
     "cluster_parents",
     "final_candidates",

@@ -78,6 +78,10 @@ class CalibrateOptions:
     - ``beam_step``, ``scan_step``, ``max_readings``: subsampling of the readings.
     - ``fit_motion``: also fit the odometry alphas; ``motion_floor``: give the alpha fit a
       constant variance per residual for the trajectory's own noise (not written).
+    - ``apply_motion``: write the fitted alphas into the config too. Off by default: they
+      describe the residuals of one smoothed trajectory, which a particle filter with a
+      finite cloud cannot follow (the base alphas are inflated on purpose); on robotdata3
+      the fitted alphas cost 3 of 20 seeds that the calibrated beam model alone localized.
     - ``z_stars_m``: expected ranges of the plotted and recorded p(z | z*).
     """
 
@@ -96,6 +100,7 @@ class CalibrateOptions:
     max_readings: int = DEFAULT_MAX_READINGS
     fit_motion: bool = True
     motion_floor: bool = False
+    apply_motion: bool = False
     plots_dir: Path | None = None
     recording: Path | None = None
     z_stars_m: tuple[float, ...] = DEFAULT_Z_STARS_M
@@ -160,7 +165,12 @@ class ParamRow:
 
 @dataclass(frozen=True)
 class Calibration:
-    """What was learned: the readings, the EM result, the alpha fit and both configs."""
+    """What was learned: the readings, the EM result, the alpha fit and the configs.
+
+    ``before`` is the base config, ``learned`` it with every learned value (beam model and
+    fitted alphas), ``after`` the config written (``learned`` without the alphas unless
+    ``motion_applied``).
+    """
 
     readings: BeamReadings
     beam: BeamEmResult
@@ -169,6 +179,13 @@ class Calibration:
     after: FilterConfig
     n_scans_used: int
     seconds: float
+    learned: FilterConfig | None = None
+    motion_applied: bool = False
+
+    @property
+    def learned_config(self) -> FilterConfig:
+        """Return the base config with every learned value (beam model and fitted alphas)."""
+        return self.learned if self.learned is not None else self.after
 
 
 @dataclass
@@ -307,6 +324,7 @@ def calibrate_scans(
     max_readings: int = DEFAULT_MAX_READINGS,
     fit_motion: bool = True,
     motion_floor: bool = False,
+    apply_motion: bool = False,
     progress: Progress | None = None,
 ) -> Calibration:
     """Return the beam model and alphas learned from scans at the trajectory's poses."""
@@ -342,9 +360,14 @@ def calibrate_scans(
         if a.size >= 10:
             res = motion_residuals(scans.odom, np.where(valid[:, None], traj.pose, 0.0), a, b)
             motion = fit_motion_alphas(res, base.motion, fit_floor=motion_floor)
-    after = calibrated_config(base, beam.params, motion)
+    learned = calibrated_config(base, beam.params, motion)
+    applied = apply_motion and motion is not None
+    after = learned if applied else calibrated_config(base, beam.params, None)
     n_scans = int(np.unique(readings.scan_index).size)
-    return Calibration(readings, beam, motion, base, after, n_scans, time.perf_counter() - start)
+    return Calibration(
+        readings, beam, motion, base, after, n_scans, time.perf_counter() - start, learned,
+        applied,
+    )  # fmt: skip
 
 
 # ---------------------------------------------------------------------------------------------
@@ -398,7 +421,7 @@ def config_text(outcome: CalibrationOutcome) -> str:
         "z_max, z_rand, sigma_hit_m, lambda_short_per_m by EM (Thrun et al. 2005, Table 6.2)"
         + (
             ", [motion] alpha1..alpha4 by maximum likelihood of the odometry residuals"
-            if cal.motion is not None
+            if cal.motion_applied
             else ""
         )
         + "; every other value is the base configuration's."
@@ -434,10 +457,14 @@ def summary_text(outcome: CalibrationOutcome) -> str:
                 f", trajectory noise floor {math.sqrt(m.floor_rot_rad2):.4g} rad, "
                 f"{math.sqrt(m.floor_trans_m2):.4g} m"
             )
-        lines.append(f"motion: {m.n_segments} update segments{extra}")
+        written = (
+            "written" if cal.motion_applied
+            else "not written: the config keeps the base alphas (--apply-motion writes them)"
+        )  # fmt: skip
+        lines.append(f"motion: {m.n_segments} update segments{extra}; fitted alphas {written}")
     else:
         lines.append("motion: not fitted")
-    lines.append(parameter_table(cal.before, cal.after))
+    lines.append(parameter_table(cal.before, cal.learned_config))
     lines += [f"warning: {w}" for w in outcome.warnings]
     for name, path in outcome.outputs.items():
         lines.append(f"wrote {name}: {path}")
@@ -541,7 +568,7 @@ def calibrate(options: CalibrateOptions, progress: Progress | None = None) -> Ca
     cal = calibrate_scans(
         scans, grid, traj, base, beam_step=options.beam_step, scan_step=options.scan_step,
         max_readings=options.max_readings, fit_motion=options.fit_motion,
-        motion_floor=options.motion_floor, progress=progress,
+        motion_floor=options.motion_floor, apply_motion=options.apply_motion, progress=progress,
     )  # fmt: skip
     if not cal.beam.converged:
         warnings.append(f"EM stopped after {cal.beam.iterations} iterations without converging")
@@ -610,6 +637,6 @@ def summary_markdown(outcome: CalibrationOutcome) -> str:
         "| parameter | unit | before | after |",
         "| --- | --- | ---: | ---: |",
     ]
-    for r in parameter_rows(cal.before, cal.after):
+    for r in parameter_rows(cal.before, cal.learned_config):
         lines.append(f"| [{r.section}] {r.name} | {r.unit} | {r.before:.5g} | {r.after:.5g} |")
     return "\n".join(lines) + "\n"

@@ -97,6 +97,14 @@ def register(app: typer.Typer, guard: Callable[[Callable[[], Any]], Any]) -> Non
         no_motion: Annotated[
             bool, typer.Option("--no-motion", help="Do not fit the odometry alphas.")
         ] = False,
+        apply_motion: Annotated[
+            bool,
+            typer.Option(
+                "--apply-motion",
+                help="Write the fitted odometry alphas into the config too (default: report "
+                "them and keep the base config's, which a finite particle cloud needs).",
+            ),
+        ] = False,
         motion_floor: Annotated[
             bool,
             typer.Option(
@@ -130,7 +138,8 @@ def register(app: typer.Typer, guard: Callable[[Callable[[], Any]], Any]) -> Non
                 config_path=config, seed=seed, tries=tries, particles=particles,
                 scans=parse_scan_range(scans) if scans is not None else None,
                 beam_step=beam_step, max_readings=max_readings, fit_motion=not no_motion,
-                motion_floor=motion_floor, plots_dir=plots, recording=recording,
+                motion_floor=motion_floor, apply_motion=apply_motion, plots_dir=plots,
+                recording=recording,
                 z_stars_m=tuple(z_star) if z_star else DEFAULT_Z_STARS_M,
                 scan_topic=scan_topic, odom_topic=odom_topic,
             )  # fmt: skip

@@ -36,6 +36,7 @@ else:  # pragma: no cover - Python 3.10 needs the tomli backport
 __all__ = [
     "DEFAULT_CONFIG_PATH",
     "FIELD_DOCS",
+    "PRESETS",
     "TOP_SECTION",
     "config_to_dict",
     "field_doc",
@@ -48,6 +49,10 @@ __all__ = [
 
 DEFAULT_CONFIG_PATH = Path(__file__).resolve().parent / "default_config.toml"
 TOP_SECTION = "filter"
+# Shipped configurations that ``--config NAME`` selects when no file NAME exists.
+PRESETS: dict[str, Path] = {
+    "kidnap": Path(__file__).resolve().parent / "preset_kidnap.toml",
+}
 
 # Comment text per (section, key), with units. Fields missing here fall back to the dataclass
 # docstrings; a test requires every field to have one or the other.
@@ -432,14 +437,21 @@ def parse_config(
 
 
 def load_config(path: str | Path | None, base: FilterConfig | None = None) -> FilterConfig:
-    """Return the FilterConfig of a TOML file (None: the defaults); raise InputError if bad."""
+    """Return the FilterConfig of a TOML file or preset name (None: the defaults).
+
+    Raise InputError if the file is missing or bad. A ``path`` that names no file but a key of
+    ``PRESETS`` (``kidnap``) loads that shipped file.
+    """
     if path is None:
         return base if base is not None else FilterConfig()
     path = Path(path)
+    if not path.exists() and str(path) in PRESETS:
+        path = PRESETS[str(path)]
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise InputError(path, "no such config file") from None
+        names = ", ".join(sorted(PRESETS))
+        raise InputError(path, f"no such config file (shipped presets: {names})") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(path, f"cannot read config: {exc}") from None
     try:

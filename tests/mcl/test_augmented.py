@@ -19,7 +19,7 @@ def test_averages_follow_the_textbook_recursion() -> None:
 
 
 def test_no_injection_while_the_fit_is_steady_or_improving() -> None:
-    p = AugmentedParams()
+    p = AugmentedParams(enabled=True)
     s = AugmentedState()
     assert s.injection_share(p) == 0.0
     for k in range(200):
@@ -28,7 +28,7 @@ def test_no_injection_while_the_fit_is_steady_or_improving() -> None:
 
 
 def test_a_sudden_drop_injects_and_recovery_stops_it() -> None:
-    p = AugmentedParams(dead_zone=0.8, max_share=0.5)
+    p = AugmentedParams(enabled=True, dead_zone=0.8, max_share=0.5)
     s = AugmentedState()
     for _ in range(300):
         s = s.updated(-1.5, p)
@@ -43,6 +43,26 @@ def test_a_sudden_drop_injects_and_recovery_stops_it() -> None:
     assert s.injection_share(p) == 0.0
 
 
+def test_min_share_is_a_floor_once_the_averages_have_begun() -> None:
+    p = AugmentedParams(enabled=True, dead_zone=0.8, max_share=0.5, min_share=0.02)
+    s = AugmentedState()
+    assert s.injection_share(p) == 0.0  # not begun: nothing to compare
+    for _ in range(300):
+        s = s.updated(-1.5, p)
+    assert s.injection_share(p) == 0.02  # a steady fit: only the trickle
+    for _ in range(10):
+        s = s.updated(-4.0, p)
+    ratio = math.exp((s.log_w_fast or 0) - (s.log_w_slow or 0))
+    assert s.injection_share(p) == pytest.approx(min(1 - ratio, 0.5))
+    assert s.injection_share(p) > 0.02
+
+
+def test_injection_is_off_by_default() -> None:
+    # Measured on the Wean logs (mcl.augmented docstring): the `kidnap` preset turns it on.
+    s = AugmentedState(-1.0, -9.0)
+    assert s.injection_share(AugmentedParams()) == 0.0
+
+
 def test_disabled_never_injects() -> None:
     p = AugmentedParams(enabled=False)
     s = AugmentedState(-1.0, -9.0)
@@ -52,3 +72,5 @@ def test_disabled_never_injects() -> None:
 def test_invalid_rates_are_rejected() -> None:
     with pytest.raises(ValueError):
         AugmentedParams(alpha_slow=0.2, alpha_fast=0.1)
+    with pytest.raises(ValueError):
+        AugmentedParams(min_share=0.6, max_share=0.5)

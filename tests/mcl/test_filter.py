@@ -480,7 +480,7 @@ def test_a_sudden_drop_in_fit_injects_random_particles_holding_their_share(
     from mcl.augmented import AugmentedParams
     from mcl.hypotheses import HypothesisParams
 
-    aug = AugmentedParams(pool_particles=2000)
+    aug = AugmentedParams(enabled=True, pool_particles=2000)
     cfg = FilterConfig(
         adaptive_tempering_ess_ratio=None, n_particles=500, kld=FIXED, augmented=aug,
         resample_ess_fraction=None,
@@ -506,6 +506,29 @@ def test_a_sudden_drop_in_fit_injects_random_particles_holding_their_share(
     assert sum(injected[150:]) > 0  # the drop does
     # without KLD the count is the configured one plus at most one resampling's injection
     assert len(pf.particles) <= 500 + aug.max_share * aug.pool_particles * 1.2
+
+
+def test_start_when_converged_waits_for_the_first_converged_update(room_pm: PreparedMap) -> None:
+    from mcl.augmented import AugmentedParams
+    from mcl.hypotheses import HypothesisParams
+
+    aug = AugmentedParams(enabled=True, pool_particles=2000, start_when_converged=True)
+    cfg = FilterConfig(
+        adaptive_tempering_ess_ratio=None, n_particles=500, kld=FIXED, augmented=aug,
+        resample_ess_fraction=None, hypotheses=HypothesisParams(enabled=False),
+    )  # fmt: skip
+    # A flat likelihood never concentrates the cloud: the filter never converges, so the
+    # averages never begin and the drop at update 150 injects nothing (the textbook rule does,
+    # in the test above).
+    pf = make_filter(room_pm, DropSensor(-1.5, -4.0, 150), config=cfg)
+    prev = odom(0.0)
+    for k in range(1, 200):
+        cur = odom(0.01 * (k % 2), 0.0, 0.05 * k)
+        est = pf.update(Control(prev, cur), room_scan())
+        prev = cur
+        assert not est.converged
+        assert pf.last_health is not None and pf.last_health.n_injected == 0
+    assert pf.augmented.log_w_slow is None
 
 
 # Real-log smoke test ---------------------------------------------------------------------------

@@ -114,6 +114,35 @@ def test_dead_reckoning_has_no_motion_noise(outcome: pc.CalibrationOutcome) -> N
     assert np.all(m.params.as_array() < 1e-9)
 
 
+def test_fitted_alphas_are_reported_but_not_written_by_default(
+    outcome: pc.CalibrationOutcome,
+) -> None:
+    cal = outcome.calibration
+    assert cal.motion is not None and not cal.motion_applied
+    assert load_config(outcome.outputs["config"]).motion == FilterConfig().motion
+    assert cal.learned_config.motion == cal.motion.params != FilterConfig().motion
+    text = pc.summary_text(outcome)
+    assert "fitted alphas not written" in text
+    rows = {r.name: r for r in pc.parameter_rows(cal.before, cal.learned_config)}
+    assert rows["alpha1"].after == cal.motion.params.alpha1  # the report shows the fit
+
+
+def test_apply_motion_writes_the_fitted_alphas(data: Slice, tmp_path: Path) -> None:
+    out = pc.calibrate(
+        pc.CalibrateOptions(
+            input=str(data.log), trajectory=data.trajectory, output=tmp_path / "s.toml",
+            apply_motion=True,
+        )
+    )  # fmt: skip
+    cal = out.calibration
+    assert cal.motion is not None and cal.motion_applied
+    cfg = load_config(tmp_path / "s.toml")
+    assert cfg == cal.after == cal.learned_config
+    assert cfg.motion == cal.motion.params
+    words = " ".join((tmp_path / "s.toml").read_text(encoding="utf-8").replace("#", " ").split())
+    assert "[motion] alpha1..alpha4 by maximum likelihood" in words
+
+
 def test_cli_calibrate_writes_config_plots_and_recording(data: Slice, tmp_path: Path) -> None:
     out = tmp_path / "sensor.toml"
     result = CliRunner().invoke(

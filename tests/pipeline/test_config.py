@@ -154,3 +154,25 @@ def test_missing_file(tmp_path: Path) -> None:
 def test_write_defaults(tmp_path: Path) -> None:
     out = pc.write_defaults(tmp_path / "d.toml")
     assert out.read_text() == pc.render_defaults()
+
+
+def test_kidnap_preset_by_name(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)  # no file called "kidnap" here
+    cfg = pc.load_config("kidnap")
+    aug = cfg.augmented
+    assert aug.enabled
+    # everything else keeps the defaults
+    assert dataclasses.replace(cfg, augmented=FilterConfig().augmented) == FilterConfig()
+    assert pc.PRESETS["kidnap"].is_file()
+
+
+def test_a_file_named_like_a_preset_wins(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "kidnap").write_text("[filter]\nn_particles = 1234\n", encoding="utf-8")
+    cfg = pc.load_config("kidnap")
+    assert cfg.n_particles == 1234 and not cfg.augmented.enabled
+
+
+def test_unknown_name_lists_the_presets(tmp_path: Path) -> None:
+    with pytest.raises(InputError, match="shipped presets: kidnap"):
+        pc.load_config(tmp_path / "nope.toml")
