@@ -296,7 +296,8 @@ def main() -> None:
     ap.add_argument("--compare", action="store_true", help="defaults vs calibrated over seeds")
     ap.add_argument(
         "--beam-only", action="store_true",
-        help="--compare: also the calibrated beam model with the default alphas",
+        help="--compare: also the calibrated beam model with the default alphas (the same "
+        "as 'calibrated' unless the configs were written with mcl calibrate --apply-motion)",
     )  # fmt: skip
     ap.add_argument("--logs", nargs="+", default=list(LOGS))
     ap.add_argument("--seeds", type=int, default=20, help="--compare: seeds per log and config")
