@@ -537,9 +537,10 @@ SMOKE_SCANS = 200
 SMOKE_SEED = 0
 # No reference pose: the logs have no ground truth. With hypothesis keeping the default filter
 # keeps the aliased corridor basins alive until the scans separate them, and on the whole log
-# settles on one trajectory for every seed (converged near scan 110-130; ending near
-# (39.9, 41.5)). The smoke test checks convergence with 25 scans to spare, that the estimate
-# stays in free space, and a floor on the scan agreement.
+# settles on one trajectory for every seed (session 4: all 20 seeds within 0.06 m of each
+# other, ending near (39.9, 41.5); seed 0 converges at scan 103). The smoke test checks
+# convergence with 25 scans to spare, that the estimate stays in free space, and a floor on
+# the scan agreement.
 SMOKE_MIN_AGREEMENT = 0.65
 TARGET_AGREEMENT = 0.8
 
