@@ -219,7 +219,7 @@ def real(logs: list[str], out_dir: Path, calib_seed: int, tries: int, beam_step:
         dt = time.perf_counter() - t0
         cal = out.calibration
         p = cal.beam.params
-        m = cal.learned_config.motion
+        m = cal.learned.motion
         t = out.trajectory
         rows.append([
             log, f"{t.seed}{'' if t.localized else ' (not localized)'}", t.converged_index,

@@ -69,14 +69,15 @@ def cluster_log_weights(log_w: F64, labels: I64, n_labels: int) -> F64:
     return np.where(np.isfinite(mx), out, -np.inf)
 
 
-def distinct_order(lwc: F64, centers: F64, params: HypothesisParams) -> I64:
+def distinct_order(lwc: F64, centers: F64 | None, params: HypothesisParams) -> I64:
     """Return int64 (<= K,): the heaviest clusters, skipping any near a heavier chosen one.
 
     ``lwc`` (C,) are the clusters' log weights, ``centers`` (C, 3) their mean poses; "near"
-    is within ``distinct_m`` in position and ``distinct_rad`` in heading.
+    is within ``distinct_m`` in position and ``distinct_rad`` in heading. Without centers, or
+    with ``distinct_m`` 0, the K heaviest.
     """
     order = np.argsort(-lwc, kind="stable")
-    if params.distinct_m <= 0:
+    if centers is None or params.distinct_m <= 0:
         return order[: params.max_hypotheses].astype(np.int64)
     picked: list[int] = []
     for c in order:
@@ -114,10 +115,7 @@ def keep_hypotheses(
     n = ancestors.shape[0]
     lwc = cluster_log_weights(log_w, labels, n_labels)
     lwc = lwc - np.logaddexp.reduce(lwc[np.isfinite(lwc)])
-    if centers is None:
-        order = np.argsort(-lwc, kind="stable")[: params.max_hypotheses]
-    else:
-        order = distinct_order(lwc, np.asarray(centers, dtype=np.float64), params)
+    order = distinct_order(lwc, centers, params)
     best = lwc[order[0]]
     counts = np.bincount(labels[ancestors], minlength=n_labels)
     extra: list[I64] = []

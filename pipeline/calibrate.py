@@ -179,13 +179,8 @@ class Calibration:
     after: FilterConfig
     n_scans_used: int
     seconds: float
-    learned: FilterConfig | None = None
-    motion_applied: bool = False
-
-    @property
-    def learned_config(self) -> FilterConfig:
-        """Return the base config with every learned value (beam model and fitted alphas)."""
-        return self.learned if self.learned is not None else self.after
+    learned: FilterConfig
+    motion_applied: bool
 
 
 @dataclass
@@ -464,7 +459,7 @@ def summary_text(outcome: CalibrationOutcome) -> str:
         lines.append(f"motion: {m.n_segments} update segments{extra}; fitted alphas {written}")
     else:
         lines.append("motion: not fitted")
-    lines.append(parameter_table(cal.before, cal.learned_config))
+    lines.append(parameter_table(cal.before, cal.learned))
     lines += [f"warning: {w}" for w in outcome.warnings]
     for name, path in outcome.outputs.items():
         lines.append(f"wrote {name}: {path}")
@@ -637,6 +632,6 @@ def summary_markdown(outcome: CalibrationOutcome) -> str:
         "| parameter | unit | before | after |",
         "| --- | --- | ---: | ---: |",
     ]
-    for r in parameter_rows(cal.before, cal.learned_config):
+    for r in parameter_rows(cal.before, cal.learned):
         lines.append(f"| [{r.section}] {r.name} | {r.unit} | {r.before:.5g} | {r.after:.5g} |")
     return "\n".join(lines) + "\n"

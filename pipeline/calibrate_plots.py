@@ -225,7 +225,7 @@ def write_calibration_plots(
         out.append((f"plot {name}", path))
     ll = cal.beam.log_likelihood / max(cal.beam.n_measurements, 1)
     path = plot_parameters(
-        cal.before, cal.learned_config, d / "parameters.png", log_likelihood_per_reading=ll,
+        cal.before, cal.learned, d / "parameters.png", log_likelihood_per_reading=ll,
         title=f"{outcome.log_name}: calibrated vs base parameters",
     )
     out.append(("plot parameters", path))

@@ -120,10 +120,10 @@ def test_fitted_alphas_are_reported_but_not_written_by_default(
     cal = outcome.calibration
     assert cal.motion is not None and not cal.motion_applied
     assert load_config(outcome.outputs["config"]).motion == FilterConfig().motion
-    assert cal.learned_config.motion == cal.motion.params != FilterConfig().motion
+    assert cal.learned.motion == cal.motion.params != FilterConfig().motion
     text = pc.summary_text(outcome)
     assert "fitted alphas not written" in text
-    rows = {r.name: r for r in pc.parameter_rows(cal.before, cal.learned_config)}
+    rows = {r.name: r for r in pc.parameter_rows(cal.before, cal.learned)}
     assert rows["alpha1"].after == cal.motion.params.alpha1  # the report shows the fit
 
 
@@ -137,7 +137,7 @@ def test_apply_motion_writes_the_fitted_alphas(data: Slice, tmp_path: Path) -> N
     cal = out.calibration
     assert cal.motion is not None and cal.motion_applied
     cfg = load_config(tmp_path / "s.toml")
-    assert cfg == cal.after == cal.learned_config
+    assert cfg == cal.after == cal.learned
     assert cfg.motion == cal.motion.params
     words = " ".join((tmp_path / "s.toml").read_text(encoding="utf-8").replace("#", " ").split())
     assert "[motion] alpha1..alpha4 by maximum likelihood" in words
