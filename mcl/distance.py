@@ -6,7 +6,7 @@ import numpy as np
 from numba import njit, prange
 from numpy.typing import NDArray
 
-__all__ = ["distance_transform_m", "squared_distance_transform_cells"]
+__all__ = ["distance_transform_m", "signed_distance_m", "squared_distance_transform_cells"]
 
 _INF = 1.0e20  # "no site yet"; finite so that differences of two of them stay 0, not NaN
 
@@ -84,4 +84,22 @@ def distance_transform_m(occupied: NDArray[np.uint8], resolution_m: float) -> ND
     sq: NDArray[np.float64] = squared_distance_transform_cells(occ)
     out: NDArray[np.float64] = np.sqrt(sq) * float(resolution_m)
     out[sq >= 0.5 * _INF] = np.inf
+    return out
+
+
+def signed_distance_m(occupied: NDArray[np.uint8], resolution_m: float) -> NDArray[np.float64]:
+    """Return float64 (nx, ny) signed metres from each cell centre to the obstacles' surface.
+
+    Positive in free cells (the distance to the nearest occupied cell's centre less half a
+    cell), negative inside obstacles (minus the distance to the nearest free cell's centre less
+    half a cell), so that interpolating it between a free and an occupied neighbour gives 0 on
+    their shared edge. Unlike the unsigned transform it rises again inside a wall, so a model
+    built on it does not reward end points that sink into walls. +inf (-inf) where the grid has
+    no occupied (free) cell at all.
+    """
+    occ = np.ascontiguousarray(occupied).astype(np.uint8, copy=False)
+    outside = distance_transform_m(occ, resolution_m)
+    inside = distance_transform_m((occ == 0).astype(np.uint8), resolution_m)
+    half = 0.5 * float(resolution_m)
+    out: NDArray[np.float64] = np.where(occ != 0, -(inside - half), outside - half)
     return out

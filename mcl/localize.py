@@ -23,6 +23,7 @@ from mcl.filter import (
 )
 from mcl.models import Admissible, BeamModel, LikelihoodFieldModel
 from mcl.raycast import RangeTable, make_caster, prepare_ray_map
+from mcl.refine import path_energy, refine_paths
 from mcl.sensor import LikelihoodFieldParams, ScanGeometry
 from mcl.smooth import final_candidates, smoothed_poses
 from mcl.types import B1, F64, I64, OccupancyGrid, ScanSequence
@@ -114,7 +115,8 @@ class RunResult:
     ``n_particles``, ``spread_m``, ``scan_agreement``, ``odometry_jump_m``, ``cluster_weight``,
     ``compute_ms`` float64 (S,). ``converged_index`` is the first scan from which the filter
     stays converged to the end (-1 if never). ``smoothed_pose`` (S, 3): the offline
-    path-space estimate, the most likely ancestral path of a final cluster (mcl.smooth).
+    path-space estimate, the most likely ancestral path of a final cluster (mcl.smooth; None
+    from ``run_filter(..., smooth=False)``).
     ``online_pose`` (S, 3) is set by ``smoothed_view`` (the filtered estimate it replaced).
     """
 
@@ -168,7 +170,11 @@ def path_scorer(pm: PreparedMap, config: FilterConfig, sensor: SensorLike,
 
 
 def best_smoothed_path(
-    pf: ParticleFilter, scans: ScanSequence, ranges_m: F64, scorer: SensorLike | None = None
+    pf: ParticleFilter,
+    scans: ScanSequence,
+    ranges_m: F64,
+    scorer: SensorLike | None = None,
+    refine_map: AgreementMap | None = None,
 ) -> F64:
     """Return float64 (S, 3): the most likely ancestral path among the final hypotheses.
 
@@ -179,14 +185,36 @@ def best_smoothed_path(
     This offline decision between aliased basins uses the whole log's evidence, which the
     online weights, tempered anew at every scan, keep close (on robotdata1 the heaviest final
     cluster can be the path that explains the log 40-340 nats worse than a kept rival).
+    With ``refine_map`` (its obstacle grid) and ``config.smoothing.refine``, every candidate is
+    first refined (mcl.refine.refine_paths) and the refined paths are scored: with the score
+    "refined", by their energy (lowest wins) measured on the distance to the nearest obstacle
+    cell (``path_energy(signed=False)``), else by ``scorer``. The refinement itself aligns on
+    the signed distance, which ranks whole paths worse on the real map: on robotdata1 seed 10
+    and robotdata3 seeds 0, 5 and 11 it preferred a path 12-18 m away whose scan agreement is
+    lower (0.894-0.955 against 0.899-0.967).
     """
     s = len(scans)
     odom = np.asarray(scans.odom, dtype=np.float64)
     model = pf.sensor if scorer is None else scorer
     cands = final_candidates(pf.genealogy, pf.config.smoothing.candidates)
-    if cands.shape[0] <= 1:
+    if cands.shape[0] == 0:
         return smoothed_poses(pf.genealogy, odom, s)
     paths = np.stack([smoothed_poses(pf.genealogy, odom, s, int(c)) for c in cands])  # (C, S, 3)
+    sp = pf.config.smoothing
+    if sp.refine and refine_map is not None:
+        a = refine_map
+        paths, _ = refine_paths(
+            paths, odom, scans.laser_offset, ranges_m, scans.beam_angles_rad(), scans.range_max_m,
+            a.occupied, a.resolution_m, a.origin_x_m, a.origin_y_m, sp.refine_params(),
+        )  # fmt: skip
+        if sp.score == "refined":  # ranked on the plain distance: robust to the map's walls
+            rank = path_energy(
+                paths, odom, scans.laser_offset, ranges_m, scans.beam_angles_rad(),
+                scans.range_max_m, a.occupied, a.resolution_m, a.origin_x_m, a.origin_y_m,
+                sp.refine_params(), signed=False,
+            )  # fmt: skip
+            refined: F64 = paths[int(np.argmin(rank))]
+            return refined
     score = np.zeros(cands.shape[0])
     for i in range(s):  # one sensor call per scan for all candidate paths
         p = Particles(
@@ -230,10 +258,12 @@ def run_filter(
     initial_pose: F64 | None = None,
     initial_cov: F64 | None = None,
     on_step: StepCallback | None = None,
+    smooth: bool = True,
 ) -> RunResult:
     """Run MCL over every scan; global initialization unless ``initial_pose`` (3,) is given.
 
     ``on_step(i, filter, estimate)`` is called after each scan (for recordings and progress).
+    ``smooth``: also compute the smoothed path (``smoothed_pose``; None without).
     The seed fully determines the result, whatever the Numba thread count.
     """
     rng = np.random.Generator(np.random.PCG64(seed))
@@ -276,7 +306,10 @@ def run_filter(
         vals[6, i] = (time.perf_counter() - t0) * 1e3
         if on_step is not None:
             on_step(i, pf, est)
-    smoothed = best_smoothed_path(pf, scans, ranges, path_scorer(pm, config, sensor, geometry))
+    smoothed = None
+    if smooth:
+        scorer = path_scorer(pm, config, sensor, geometry)
+        smoothed = best_smoothed_path(pf, scans, ranges, scorer, pm.agreement)
     total = time.perf_counter() - t_start  # the updates and the smoothing
     return RunResult(
         t_ns=scans.t_ns.copy(), pose=pose, cov=cov, converged=flags[0], updated=flags[1],

@@ -22,9 +22,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from mcl.motion import compose_delta
+from mcl.refine import RefineParams
 from mcl.types import F64, I64
 
-SMOOTH_SCORES = ("end_point", "filter")
+SMOOTH_SCORES = ("refined", "end_point", "filter")
 
 
 @dataclass(frozen=True)
@@ -32,34 +33,75 @@ class SmoothingParams:
     """How the offline estimate picks one ancestral path among the final hypotheses.
 
     - ``candidates``: how many of the last update's heaviest clusters are traced back (count).
-    - ``score``: "end_point" compares the candidate paths by their log-likelihood over all
-      scans under a sharp likelihood field (Thrun Table 6.3; the settings below, untempered);
+    - ``score``: "refined" ranks the refined candidate paths by the end-point energy of all
+      scans plus the odometry prior (mcl.refine), on the distance to the nearest obstacle
+      cell (0 inside walls; needs refine); "end_point" by their log-likelihood over all scans
+      under a sharp likelihood field (Thrun Table 6.3; the settings below, untempered);
       "filter" under the filter's own sensor model. The filter's model is broad and tempered
       on purpose, so that few particles survive unmodelled clutter; between a handful of whole
       paths it can prefer the roughly aligned one (on robotdata3 seed 0 by 640 nats a path
-      whose scans match the walls worse: scan agreement 0.937 against 0.967, and 31,700
-      nats worse under this end-point model).
+      whose scans match the walls worse: scan agreement 0.937 against 0.967, and 31,700 nats
+      worse under the end-point model).
     - ``sigma_hit_m``: std of the end-point model's Gaussian on the end point's distance to
       the nearest obstacle (m).
     - ``max_distance_m``: end point distances beyond this are clamped (m).
     - ``z_rand``: weight of the end-point model's uniform component (z_hit = 1 - z_rand).
     - ``beam_step``: use every beam_step-th beam for the score (count).
+    - ``refine``: before the score, move each candidate path's poses to the nearby minimum of
+      the end-point energy (the settings above, on the signed distance to the walls'
+      surface, interpolated) plus an odometry prior between consecutive scans (mcl.refine),
+      so that copies of one basin traced by different runs score alike and the reported path
+      lies on the walls (bool).
+    - ``odom_sigma_m``: the prior's std of each position component about the odometry's
+      prediction from the previous scan, at rest (m); it grows by odom_sigma_per_m.
+    - ``odom_sigma_per_m``: the position std's growth per metre driven between two scans (m/m).
+    - ``odom_sigma_rad``: the prior's heading std at rest (rad); it grows by odom_sigma_per_turn.
+    - ``odom_sigma_per_turn``: the heading std's growth per radian turned between two scans
+      (rad/rad).
+    - ``refine_iterations``: at most this many Levenberg-Marquardt steps per path (count).
+    - ``move_jumps``: before refining, move each jump of a traced path (over 0.5 m or 0.5 rad
+      beyond the odometry between two scans: where the genealogy relocalized, seconds after a
+      kidnapping) to the scan where the end points switch from fitting the segment before to
+      fitting the segment after, both carried across by the odometry (bool).
+    - ``move_jumps_across``: carry the segment after a jump back over earlier jumps too, the
+      jumps taken from the last one back: after a kidnapping the genealogy often relocalizes
+      in a burst of jumps between short-lived clusters of injected particles, of which only
+      the last is the robot (bool; the kidnap preset sets it).
     """
 
     candidates: int = 24
-    score: str = "end_point"
+    score: str = "refined"
     sigma_hit_m: float = 0.1
     max_distance_m: float = 1.0
     z_rand: float = 0.1
     beam_step: int = 2
+    refine: bool = True
+    odom_sigma_m: float = 0.002
+    odom_sigma_per_m: float = 0.05
+    odom_sigma_rad: float = 0.002
+    odom_sigma_per_turn: float = 0.05
+    refine_iterations: int = 20
+    move_jumps: bool = True
+    move_jumps_across: bool = False
 
     def __post_init__(self) -> None:
+        self.refine_params()  # validates the refinement's fields
         if self.candidates < 1 or self.beam_step < 1:
             raise ValueError("candidates and beam_step must be >= 1")
         if self.score not in SMOOTH_SCORES:
             raise ValueError(f"unknown smoothing score {self.score!r}; use one of {SMOOTH_SCORES}")
-        if not self.sigma_hit_m > 0 or not self.max_distance_m > 0 or not 0 < self.z_rand < 1:
-            raise ValueError("need sigma_hit_m > 0, max_distance_m > 0 and 0 < z_rand < 1")
+        if self.score == "refined" and not self.refine:
+            raise ValueError('the "refined" smoothing score needs refine = true')
+
+    def refine_params(self) -> RefineParams:
+        """Return the path refinement's settings (its end-point model is the score's)."""
+        return RefineParams(
+            sigma_hit_m=self.sigma_hit_m, z_rand=self.z_rand, max_distance_m=self.max_distance_m,
+            beam_step=self.beam_step, odom_sigma_m=self.odom_sigma_m,
+            odom_sigma_per_m=self.odom_sigma_per_m, odom_sigma_rad=self.odom_sigma_rad,
+            odom_sigma_per_turn=self.odom_sigma_per_turn, iterations=self.refine_iterations,
+            move_breaks=self.move_jumps, move_across=self.move_jumps_across,
+        )  # fmt: skip
 
 
 @dataclass(frozen=True)

@@ -457,7 +457,8 @@ def run(options: RunOptions, progress: Progress | None = None) -> RunOutcome:
             hook_seconds += time.perf_counter() - t_hook
 
         t = time.perf_counter()
-        result = run_filter(scans, pm, cfg, options.seed, initial_pose=initial, on_step=on_step)
+        result = run_filter(scans, pm, cfg, options.seed, initial_pose=initial, on_step=on_step,
+                            smooth=options.estimate == "smoothed")  # fmt: skip
         filter_wall = time.perf_counter() - t
         online_verdict = localization_verdict(result)
         if options.estimate == "smoothed":

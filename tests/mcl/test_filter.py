@@ -370,7 +370,8 @@ DETERMINISM_SCRIPT = textwrap.dedent(
         r = run_filter(scans, pm, cfg, seed=7, on_step=keep)
         p = last["p"]
         for k, v in (("pose", r.pose), ("cov", r.cov), ("ess", r.ess), ("x", p.x), ("y", p.y),
-                     ("theta", p.theta), ("log_w", p.log_w), ("resampled", r.resampled)):
+                     ("theta", p.theta), ("log_w", p.log_w), ("resampled", r.resampled),
+                     ("smoothed", r.smoothed_pose)):
             arrays[name + "/" + k] = v
     np.savez(out, **arrays)
     """
@@ -419,7 +420,7 @@ def test_same_seed_is_bit_identical_with_1_and_2_threads(
         assert proc.returncode == 0, f"NUMBA_NUM_THREADS={t}:\n{out}"
     a = np.load(tmp_path / "t1.npz")
     b = np.load(tmp_path / "t2.npz")
-    assert sorted(a.files) == sorted(b.files) and len(a.files) == 24
+    assert sorted(a.files) == sorted(b.files) and len(a.files) == 27
     for k in a.files:
         assert a[k].dtype == b[k].dtype and a[k].shape == b[k].shape, k
         assert a[k].tobytes() == b[k].tobytes(), f"{k} differs between 1 and 2 threads"

@@ -93,3 +93,63 @@ def test_path_scorer_is_a_sharp_untempered_end_point_model_or_the_filters() -> N
 def test_invalid_smoothing_settings_are_rejected(kwargs: dict[str, Any]) -> None:
     with pytest.raises(ValueError):
         SmoothingParams(**kwargs)
+
+
+def room_drive_filter(score: str, refine: bool) -> tuple[Any, ScanSequence, F64]:
+    """Two noisy copies of a drive through the room as the final lineages; (filter, scans,
+    truth)."""
+    from tests.mcl.test_refine import case, perturbed
+
+    truth, kw = case()
+    n = truth.shape[0]
+    copies = np.stack([perturbed(truth, 5), perturbed(truth, 6)])  # (2, N, 3)
+    w = np.array([0.6, 0.4])
+    root = np.array([-1, -1])
+    steps = [GenealogyStep(k, copies[:, k].copy(), w, np.array([0, 1]) if k else root)
+             for k in range(n)]  # fmt: skip
+    cfg = replace(FilterConfig(), smoothing=SmoothingParams(score=score, refine=refine))
+    s = ScanSequence(
+        t_ns=np.arange(n, dtype=np.int64) * 100_000_000, odom=kw["odom"],
+        laser_offset=kw["laser_offset"], ranges_m=kw["ranges_m"].astype(np.float32),
+        angle_min_rad=ROOM_GEOMETRY.angle_min_rad,
+        angle_increment_rad=ROOM_GEOMETRY.angle_increment_rad,
+        range_max_m=ROOM_GEOMETRY.range_max_m,
+    )  # fmt: skip
+    return SimpleNamespace(genealogy=steps, config=cfg, sensor=PreferX(0.0)), s, truth
+
+
+@pytest.mark.parametrize("score", ["refined", "end_point"])
+def test_refined_candidates_lie_on_the_true_path(score: str) -> None:
+    pf, s, truth = room_drive_filter(score, refine=True)
+    pm = prepare_map(room_grid(), pf.config)
+    scorer = path_scorer(pm, pf.config, pf.sensor, ROOM_GEOMETRY)
+    path = best_smoothed_path(pf, s, s.ranges_m.astype(float), scorer, pm.agreement)
+    assert np.max(np.hypot(*(path[:, :2] - truth[:, :2]).T)) < 0.01
+
+
+def test_without_refinement_a_traced_copy_is_returned_as_it_is() -> None:
+    pf, s, truth = room_drive_filter("end_point", refine=False)
+    pm = prepare_map(room_grid(), pf.config)
+    scorer = path_scorer(pm, pf.config, pf.sensor, ROOM_GEOMETRY)
+    path = best_smoothed_path(pf, s, s.ranges_m.astype(float), scorer, pm.agreement)
+    copies = [np.stack([st.means[c] for st in pf.genealogy]) for c in range(2)]
+    assert any(np.array_equal(path[:, :2], c[:, :2]) for c in copies)
+    assert np.median(np.hypot(*(path[:, :2] - truth[:, :2]).T)) > 0.03
+
+
+def test_the_refined_score_needs_refinement() -> None:
+    with pytest.raises(ValueError, match="refine"):
+        SmoothingParams(score="refined", refine=False)
+
+
+def test_run_filter_without_smoothing_leaves_the_online_estimate_alone() -> None:
+    from mcl.localize import run_filter
+
+    _, s, _ = room_drive_filter("refined", refine=True)
+    cfg = replace(FilterConfig(), n_particles=500, ray_caster="exact")
+    pm = prepare_map(room_grid(), cfg)
+    plain = run_filter(s, pm, cfg, 3, smooth=False)
+    full = run_filter(s, pm, cfg, 3)
+    assert plain.smoothed_pose is None
+    assert full.smoothed_pose is not None and full.smoothed_pose.shape == (len(s), 3)
+    np.testing.assert_array_equal(plain.pose, full.pose)

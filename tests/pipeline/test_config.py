@@ -161,8 +161,11 @@ def test_kidnap_preset_by_name(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) 
     cfg = pc.load_config("kidnap")
     aug = cfg.augmented
     assert aug.enabled
+    assert cfg.smoothing.move_jumps_across
     # everything else keeps the defaults
-    assert dataclasses.replace(cfg, augmented=FilterConfig().augmented) == FilterConfig()
+    base = FilterConfig()
+    assert dataclasses.replace(cfg, augmented=base.augmented, smoothing=base.smoothing) == base
+    assert dataclasses.replace(cfg.smoothing, move_jumps_across=False) == base.smoothing
     assert pc.PRESETS["kidnap"].is_file()
 
 

@@ -114,7 +114,7 @@ def test_smoothed_estimate_is_the_default_and_online_is_kept(
     assert online.summary["estimate"] == "online" and online.result.online_pose is None
     # The same filter run: its online estimate is what the smoothed run kept.
     np.testing.assert_array_equal(online.result.pose, res.online_pose)
-    np.testing.assert_array_equal(online.result.smoothed_pose, res.smoothed_pose)
+    assert online.result.smoothed_pose is None  # --estimate online skips the smoothing
     for key in ("localized", "n_jumps"):
         assert outcome.summary["online"][key] == online.summary[key]
     assert outcome.summary["online"]["final_pose"] == [float(v) for v in res.online_pose[-1]]
