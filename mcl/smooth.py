@@ -61,8 +61,9 @@ class SmoothingParams:
     - ``refine_iterations``: at most this many Levenberg-Marquardt steps per path (count).
     - ``move_jumps``: before refining, move each jump of a traced path (over 0.5 m or 0.5 rad
       beyond the odometry between two scans: where the genealogy relocalized, seconds after a
-      kidnapping) to the scan where the end points switch from fitting the segment before to
-      fitting the segment after, both carried across by the odometry (bool).
+      kidnapping) back to the scan where the end points switch from fitting the segment
+      before to fitting the segment after, carried back by the odometry; a jump only moves
+      earlier (bool).
     - ``move_jumps_across``: carry the segment after a jump back over earlier jumps too, the
       jumps taken from the last one back: after a kidnapping the genealogy often relocalizes
       in a burst of jumps between short-lived clusters of injected particles, of which only
