@@ -113,31 +113,43 @@ def _cost_table(p: RefineParams, range_max_m: float) -> F64:
 
 
 @njit(cache=True)
+def _bilinear(dist, ex, ey, res, ox, oy):  # type: ignore[no-untyped-def]
+    """Return (on the grid, value, d/dx, d/dy) of dist (nx, ny) interpolated at (ex, ey) m.
+
+    Cell centres are the interpolation nodes; off the grid (or in its last row or column)
+    the first item is False and the others are 0.
+    """
+    u = (ex - ox) / res - 0.5  # cell centres at integer u, v
+    v = (ey - oy) / res - 0.5
+    i0 = int(math.floor(u))
+    j0 = int(math.floor(v))
+    if not (0 <= i0 < dist.shape[0] - 1 and 0 <= j0 < dist.shape[1] - 1):
+        return False, 0.0, 0.0, 0.0
+    fu = u - i0
+    fv = v - j0
+    d00 = dist[i0, j0]
+    d10 = dist[i0 + 1, j0]
+    d01 = dist[i0, j0 + 1]
+    d11 = dist[i0 + 1, j0 + 1]
+    d = (d00 * (1.0 - fu) + d10 * fu) * (1.0 - fv) + (d01 * (1.0 - fu) + d11 * fu) * fv
+    gx = ((d10 - d00) * (1.0 - fv) + (d11 - d01) * fv) / res
+    gy = ((d01 - d00) * (1.0 - fu) + (d11 - d10) * fu) / res
+    return True, d, gx, gy
+
+
+@njit(cache=True)
 def _map_cost(x, y, th, off, bx, by, nb, dist, res, ox, oy, table, dmax):  # type: ignore[no-untyped-def]
     """Return one pose's end-point energy: the sum over its nb laser-frame end points (bx, by)."""
     lx, ly, lt = laser_pose(x, y, th, off)
     c = math.cos(lt)
     s = math.sin(lt)
-    nx = dist.shape[0]
-    ny = dist.shape[1]
     inv = 1.0 / _TABLE_STEP_M
     e = 0.0
     for k in range(nb):
         ex = lx + c * bx[k] - s * by[k]
         ey = ly + s * bx[k] + c * by[k]
-        u = (ex - ox) / res - 0.5  # cell centres at integer u, v
-        v = (ey - oy) / res - 0.5
-        i0 = int(math.floor(u))
-        j0 = int(math.floor(v))
-        if 0 <= i0 < nx - 1 and 0 <= j0 < ny - 1:
-            fu = u - i0
-            fv = v - j0
-            d = abs(
-                (dist[i0, j0] * (1.0 - fu) + dist[i0 + 1, j0] * fu) * (1.0 - fv)
-                + (dist[i0, j0 + 1] * (1.0 - fu) + dist[i0 + 1, j0 + 1] * fu) * fv
-            )
-        else:
-            d = dmax
+        inside, d, _, _ = _bilinear(dist, ex, ey, res, ox, oy)
+        d = abs(d) if inside else dmax
         q = d * inv
         iq = int(q)
         if iq >= table.shape[0] - 1:
@@ -194,8 +206,7 @@ def _normal_blocks(path, odom, sig, off, bx, by, nb, dist, res, ox, oy, sigma, z
     diag = np.zeros((s, 3, 3))
     lower = np.zeros((s, 3, 3))
     grad = np.zeros((s, 3))
-    nx = dist.shape[0]
-    ny = dist.shape[1]
+    odo = np.zeros((s, 7))  # per odometry term t: residual (3), F's f02, f12, w_xy, w_theta
     norm = (1.0 - z_rand) / (sigma * math.sqrt(2.0 * math.pi))
     floor = z_rand / range_max
     inv_s2 = 1.0 / (sigma * sigma)
@@ -211,21 +222,9 @@ def _normal_blocks(path, odom, sig, off, bx, by, nb, dist, res, ox, oy, sigma, z
         for k in range(nb[t]):
             ex = lx + c * bx[t, k] - sn * by[t, k]
             ey = ly + sn * bx[t, k] + c * by[t, k]
-            u = (ex - ox) / res - 0.5
-            v = (ey - oy) / res - 0.5
-            i0 = int(math.floor(u))
-            j0 = int(math.floor(v))
-            if not (0 <= i0 < nx - 1 and 0 <= j0 < ny - 1):
+            inside, d, gx, gy = _bilinear(dist, ex, ey, res, ox, oy)
+            if not inside:
                 continue
-            fu = u - i0
-            fv = v - j0
-            d00 = dist[i0, j0]
-            d10 = dist[i0 + 1, j0]
-            d01 = dist[i0, j0 + 1]
-            d11 = dist[i0 + 1, j0 + 1]
-            d = (d00 * (1.0 - fu) + d10 * fu) * (1.0 - fv) + (d01 * (1.0 - fu) + d11 * fu) * fv
-            gx = ((d10 - d00) * (1.0 - fv) + (d11 - d01) * fv) / res
-            gy = ((d01 - d00) * (1.0 - fu) + (d11 - d10) * fu) / res
             pg = norm * math.exp(-0.5 * d * d * inv_s2)
             w = pg / (pg + floor) * inv_s2
             j_x = gx
@@ -253,6 +252,13 @@ def _normal_blocks(path, odom, sig, off, bx, by, nb, dist, res, ox, oy, sigma, z
             # F = [[1, 0, -(pred_y - y_a)], [0, 1, pred_x - x_a], [0, 0, 1]]
             f02 = -(pred[1] - a_pose[1])
             f12 = pred[0] - a_pose[0]
+            odo[t, 0] = r0
+            odo[t, 1] = r1
+            odo[t, 2] = r2
+            odo[t, 3] = f02
+            odo[t, 4] = f12
+            odo[t, 5] = wxy
+            odo[t, 6] = wth
             # lower[t] = -W F (block row t, column t - 1)
             lower[t, 0, 0] = -wxy
             lower[t, 0, 2] = -wxy * f02
@@ -265,15 +271,8 @@ def _normal_blocks(path, odom, sig, off, bx, by, nb, dist, res, ox, oy, sigma, z
                 diag[t, a, b] = h[a, b]
     # The odometry terms' share of scan t - 1: F^T W F in its block, -F^T W r in its gradient.
     for t in range(1, s):
-        a_pose = path[t - 1]
-        pred = compose_delta(a_pose, odom[t - 1], odom[t])
-        r0 = path[t, 0] - pred[0]
-        r1 = path[t, 1] - pred[1]
-        r2 = wrap_angle(path[t, 2] - pred[2])
-        wxy = 1.0 / (sig[t, 0] * sig[t, 0])
-        wth = 1.0 / (sig[t, 1] * sig[t, 1])
-        f02 = -(pred[1] - a_pose[1])
-        f12 = pred[0] - a_pose[0]
+        r0, r1, r2 = odo[t, 0], odo[t, 1], odo[t, 2]
+        f02, f12, wxy, wth = odo[t, 3], odo[t, 4], odo[t, 5], odo[t, 6]
         diag[t - 1, 0, 0] += wxy
         diag[t - 1, 1, 1] += wxy
         diag[t - 1, 0, 2] += wxy * f02
