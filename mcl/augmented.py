@@ -6,6 +6,22 @@ particles is replaced by poses drawn uniformly from free space, so a kidnapped r
 filter that settled in the wrong corridor) can relocalize. The likelihood averaged here is the
 geometric mean per measurement (per beam) of the weighted-average likelihood: a product over
 90 beams swings by many nats between ordinary scans, a per-beam mean does not.
+
+Two ways to use the random poses (``mode``):
+
+- "mix", the textbook's: they join the tracked cloud and compete with it scan by scan.
+- "challenger": they form a second cloud of their own (sensor resetting with a validation
+  gate, after Lenser and Veloso 2000 and the multi-hypothesis test of Gutmann and Fox 2002).
+  The challenger is moved and weighted like the tracker and resampled on its own. Each update
+  scores its per-measurement average likelihood against the tracker's (the log Bayes factor
+  of "the robot is somewhere the challenger's poses say" against "where the tracker says",
+  per beam). The challenger replaces the tracker only when it has out-scored it by
+  ``switch_nats`` on average over the last ``confirm_updates`` updates while the tracker's
+  median scan agreement is below ``switch_max_agreement`` and the challenger's exceeds it by
+  ``switch_agreement_gap``. A fit that drops for
+  a few seconds where the map is wrong (people, doors) starts a challenger; the drop passes,
+  the tracker fits again and out-scores any look-alike place, and the challenger is dropped.
+  After a kidnapping the tracker keeps fitting badly and the challenger takes over.
 """
 
 from __future__ import annotations
@@ -15,42 +31,74 @@ from dataclasses import dataclass
 
 import numpy as np
 
+AUGMENTED_MODES = ("challenger", "mix")
+
 
 @dataclass(frozen=True)
 class AugmentedParams:
     """Random-particle injection settings (Thrun Table 8.3; AMCL recovery_alpha_*).
 
-    - ``enabled``: inject random particles at resampling when w_fast < w_slow. Off by
-      default: on the five Wean logs the fit drops as deeply where the map is wrong (people,
-      doors) as after a kidnapping, and the random poses then lure the cloud into look-alike
-      corridors (robotdata2 localized in 0 of 20 seeds with injection, 20 of 20 without).
-      The ``kidnap`` preset (``mcl run --config kidnap``) turns it on.
+    - ``enabled``: draw random poses from free space when w_fast falls below w_slow, so that
+      a kidnapped robot is found again (bool). On by default in "challenger" mode; in "mix"
+      mode (the textbook's) the fit drops as deeply where the Wean map is wrong (people,
+      doors) as after a kidnapping, and the random poses lured the cloud into look-alike
+      corridors: robotdata2 and robotdata5 localized in 0 of 20 seeds, 20 of 20 without.
     - ``alpha_slow``: smoothing rate of the long-term average w_slow (alpha_slow, Table 8.3).
     - ``alpha_fast``: smoothing rate of the short-term average w_fast (alpha_fast >> alpha_slow).
-    - ``dead_zone``: no injection while w_fast / w_slow stays above this ratio, so ordinary
-      scan-to-scan variation does not scatter particles (1.0: the textbook rule).
-    - ``max_share``: the injected share is at most this (per resampling).
-    - ``pool_particles``: at share q, about q x max(pool_particles, N) random particles join
-      the N resampled ones (count). A cloud shrunk by KLD-sampling to a few thousand would
-      otherwise inject too few to find a kidnapped robot in a building-sized map.
-    - ``min_share``: the injected share is at least this once the averages have begun (a
-      constant trickle of random poses, as in the original MCL of Fox et al. 1999): where the
-      wrong place looks like the right one, a kidnapping lowers w_fast too little to pass
-      the dead zone, and only poses tried at random find the robot again.
+    - ``dead_zone``: no random poses (no challenger) while w_fast / w_slow stays above this
+      ratio, so ordinary scan-to-scan variation does not scatter particles (1.0: the
+      textbook rule).
+    - ``max_share``: "mix" mode: the injected share is at most this (per resampling).
+    - ``pool_particles``: "mix" mode: at share q, about q x max(pool_particles, N) random
+      particles join the N resampled ones (a cloud shrunk by KLD-sampling to a few thousand
+      would otherwise inject too few to find a kidnapped robot in a building-sized map);
+      "challenger" mode: the challenger's size (count).
+    - ``min_share``: "mix" mode: the injected share is at least this once the averages have
+      begun (a constant trickle of random poses, as in the original MCL of Fox et al. 1999):
+      where the wrong place looks like the right one, a kidnapping lowers w_fast too little
+      to pass the dead zone, and only poses tried at random find the robot again.
     - ``start_when_converged``: begin both averages at the filter's first converged update
       (bool). Averages begun during global localization remember its poor fit for about
       1 / alpha_slow updates, so w_slow sits below the tracking level and a kidnapping goes
       unnoticed for longer (or, where the wrong place looks alike, for good).
+    - ``mode``: "mix" (Table 8.3: the random poses join the tracked cloud) or "challenger"
+      (they form a second cloud of ``pool_particles`` poses that replaces the tracker only
+      once it explains the scans better; see the module's docstring).
+    - ``refresh_share``: challenger mode: the share of the challenger's poses drawn afresh
+      from free space at each of its resamplings, so that it keeps searching.
+    - ``confirm_updates``: challenger mode: the updates over which the challenger's score is
+      averaged; it can neither replace the tracker nor be dropped before this many (count).
+    - ``switch_nats``: challenger mode: the challenger replaces the tracker when its average
+      log-likelihood per measurement exceeds the tracker's by more than this, averaged over
+      the last ``confirm_updates`` updates (nats per beam), and both agreement conditions
+      below hold over those updates.
+    - ``switch_max_agreement``: challenger mode: the tracker's median scan agreement (the
+      share of beams whose end point lies near a wall, as the run's verdict counts it) is
+      below this. Where the map is wrong the tracker still fits most beams; after a
+      kidnapping it does not.
+    - ``switch_agreement_gap``: challenger mode: the median scan agreement of the
+      challenger's heaviest cluster exceeds the tracker's by more than this. Where the map is
+      wrong a look-alike place can score a higher likelihood than the tracker (the beam
+      model rewards short readings and misses alike) while fitting fewer beams to walls.
+    - ``max_updates``: challenger mode: a challenger that has not replaced the tracker after
+      this many updates is dropped (and a new one starts if the fit is still low) (count).
     """
 
-    enabled: bool = False
+    enabled: bool = True
     alpha_slow: float = 0.001
     alpha_fast: float = 0.03
     dead_zone: float = 0.5
     max_share: float = 0.5
     pool_particles: int = 20_000
     min_share: float = 0.0
-    start_when_converged: bool = False
+    start_when_converged: bool = True
+    mode: str = "challenger"
+    refresh_share: float = 0.1
+    confirm_updates: int = 50
+    switch_nats: float = 0.5
+    switch_max_agreement: float = 0.85
+    switch_agreement_gap: float = 0.1
+    max_updates: int = 400
 
     def __post_init__(self) -> None:
         if not 0 < self.alpha_slow < self.alpha_fast <= 1:
@@ -59,6 +107,20 @@ class AugmentedParams:
             raise ValueError("need 0 < dead_zone <= 1 and 0 <= min_share <= max_share <= 1")
         if self.pool_particles < 0:
             raise ValueError("pool_particles must be >= 0")
+        if self.mode not in AUGMENTED_MODES:
+            raise ValueError(f"unknown augmented mode {self.mode!r}; use one of {AUGMENTED_MODES}")
+        if self.mode == "challenger" and self.enabled and self.pool_particles < 1:
+            raise ValueError("challenger mode needs pool_particles >= 1")
+        if not 0 <= self.refresh_share < 1:
+            raise ValueError("need 0 <= refresh_share < 1")
+        if not 1 <= self.confirm_updates <= self.max_updates:
+            raise ValueError("need 1 <= confirm_updates <= max_updates")
+        if not self.switch_nats >= 0:
+            raise ValueError("switch_nats must be >= 0")
+        if not 0 < self.switch_max_agreement <= 1:
+            raise ValueError("need 0 < switch_max_agreement <= 1")
+        if not -1 <= self.switch_agreement_gap < 1:
+            raise ValueError("need -1 <= switch_agreement_gap < 1")
 
 
 @dataclass(frozen=True)
@@ -77,11 +139,22 @@ class AugmentedState:
             _ema(self.log_w_fast, log_w_avg, params.alpha_fast),
         )
 
+    def fit_ratio(self) -> float:
+        """Return w_fast / w_slow capped at 1 (1 before the first measurement)."""
+        if self.log_w_slow is None or self.log_w_fast is None:
+            return 1.0
+        return math.exp(min(self.log_w_fast - self.log_w_slow, 0.0))
+
+    def restarted(self) -> AugmentedState:
+        """Return the state with w_fast reset to w_slow (a new tracker, presumed good)."""
+        return AugmentedState(self.log_w_slow, self.log_w_slow)
+
     def injection_share(self, params: AugmentedParams) -> float:
-        """Return the share of particles to replace by random ones, in [0, max_share]."""
-        if not params.enabled or self.log_w_slow is None or self.log_w_fast is None:
+        """Return the share of particles to replace by random ones, in [0, max_share] ("mix"
+        mode; 0 in "challenger" mode, whose random poses never join the tracked cloud)."""
+        if not params.enabled or params.mode != "mix" or self.log_w_slow is None:
             return 0.0
-        ratio = math.exp(min(self.log_w_fast - self.log_w_slow, 0.0))
+        ratio = self.fit_ratio()
         if ratio >= params.dead_zone:
             return params.min_share
         return max(min(1.0 - ratio, params.max_share), params.min_share)
@@ -94,4 +167,4 @@ def _ema(log_avg: float, log_x: float, alpha: float) -> float:
     return float(np.logaddexp(math.log1p(-alpha) + log_avg, math.log(alpha) + log_x))
 
 
-__all__ = ["AugmentedParams", "AugmentedState"]
+__all__ = ["AUGMENTED_MODES", "AugmentedParams", "AugmentedState"]

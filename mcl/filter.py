@@ -14,7 +14,7 @@ from typing import Protocol
 import numpy as np
 
 from mcl.augmented import AugmentedParams, AugmentedState
-from mcl.estimate import Estimate, EstimatorParams, estimate_pose_labelled
+from mcl.estimate import Estimate, EstimatorParams, cluster_labels, estimate_pose_labelled
 from mcl.hypotheses import HypothesisParams, keep_hypotheses
 from mcl.kld import KldParams, kld_count
 from mcl.motion import OdometryMotionParams, compose_delta, odometry_delta, sample_odometry_motion
@@ -89,6 +89,12 @@ class StepHealth:
     - ``log_w_slow``, ``log_w_fast``: log of augmented MCL's long- and short-term average
       likelihood per measurement (nats; NaN before the first update).
     - ``n_kept``: clusters topped up to keep their hypothesis alive at this resampling.
+    - ``n_challenger``: poses in augmented MCL's challenger cloud after this step (0: none).
+    - ``challenger_score``: the challenger's average log-likelihood per measurement less the
+      tracker's on this step (nats per beam; NaN without a challenger).
+    - ``switched``: the challenger replaced the tracked cloud on this step.
+    - ``challenger_agreement``: the scan agreement of the challenger's heaviest cluster's mean
+      pose (NaN without a challenger).
     """
 
     updated: bool
@@ -104,6 +110,10 @@ class StepHealth:
     log_w_slow: float = float("nan")
     log_w_fast: float = float("nan")
     n_kept: int = 0
+    n_challenger: int = 0
+    challenger_score: float = float("nan")
+    switched: bool = False
+    challenger_agreement: float = float("nan")
 
 
 @dataclass(frozen=True)
@@ -235,6 +245,13 @@ class AgreementMap:
     origin_y_m: float
 
 
+def _median(values: list[float]) -> float:
+    """Return the median of the finite values (0 when there are none)."""
+    a = np.asarray(values, dtype=np.float64)
+    a = a[np.isfinite(a)]
+    return float(np.median(a)) if a.size else 0.0
+
+
 class ParticleFilter:
     """Monte Carlo localization: particles plus the parts that move, weigh and resample them."""
 
@@ -270,6 +287,14 @@ class ParticleFilter:
         self.zero_likelihood_events = 0
         self.augmented = AugmentedState()
         self.injected = np.zeros(len(self.particles), dtype=np.bool_)  # injected at last resample
+        # Augmented MCL's challenger cloud (mode "challenger"; None while the fit is good) and
+        # its per-update scores against the tracker (nats per beam).
+        self.challenger: Particles | None = None
+        self.challenger_taken: Particles | None = None  # the challenger that just took over
+        self._challenger_scores: list[float] = []
+        self._tracker_agreement: list[float] = []  # the tracker's, beside each score
+        self._challenger_agreements: list[float] = []  # at its heaviest cluster, per update
+        self.challenger_agreement = math.nan  # on the last update with a challenger
         self.n_scans = 0  # update() calls so far (scans seen)
         # Clusters of every update and their parents (mcl.smooth), for the smoothed path.
         self.genealogy: list[GenealogyStep] = []
@@ -301,11 +326,15 @@ class ParticleFilter:
         p = self.particles
         n_injected = 0
         n_kept = 0
+        switched = False
+        challenger_score = float("nan")
         zero = False
         resampled = False
         ess = float("nan")
         tempering = 1.0
         if do_update:
+            self.challenger_agreement = math.nan
+            odom_from = self.odom_ref
             if moved:
                 assert self.odom_ref is not None
                 noise = self.rng.standard_normal((len(p), 3))
@@ -341,6 +370,14 @@ class ParticleFilter:
                     log_avg = normalized_weights(np.where(alive, p.log_w + ll, -np.inf))[1]
                     per = log_avg * nats_per_measurement(self.sensor, scan)
                     self.augmented = self.augmented.updated(per, self.config.augmented)
+                    if aug_params.mode == "challenger":
+                        assert odom_from is not None
+                        log_w, switched, challenger_score, n_injected = self._challenger_step(
+                            p, log_w, scan, odom_from, odom, moved, per, converged
+                        )
+                        if switched:
+                            assert self.challenger_taken is not None
+                            p = self.challenger_taken
             p = Particles(p.x, p.y, p.theta, log_w)
             w = p.weights()
             ess = effective_sample_size(w)
@@ -351,7 +388,8 @@ class ParticleFilter:
             )
             means = self._record_genealogy(p, w, labels, n_labels)
             if self.policy(state):
-                p, n_injected, n_kept = self._resample(p, w, labels, n_labels, means)
+                p, n_mixed, n_kept = self._resample(p, w, labels, n_labels, means)
+                n_injected += n_mixed
                 resampled = True
             else:
                 self.injected = np.zeros(len(p), dtype=np.bool_)
@@ -378,12 +416,133 @@ class ParticleFilter:
             tempering, n_injected,
             aug.log_w_slow if aug.log_w_slow is not None else float("nan"),
             aug.log_w_fast if aug.log_w_fast is not None else float("nan"),
-            n_kept,
+            n_kept, len(self.challenger) if self.challenger is not None else 0,
+            challenger_score, switched, self.challenger_agreement if do_update else math.nan,
         )  # fmt: skip
         self.last_estimate = est
         self.last_odom = odom.copy()
         self.n_scans += 1
         return est
+
+    def _challenger_step(
+        self,
+        p: Particles,
+        log_w: F64,
+        scan: Scan,
+        odom_from: F64,
+        odom_to: F64,
+        moved: bool,
+        per_tracker: float,
+        converged: bool,
+    ) -> tuple[F64, bool, float, int]:
+        """Run augmented MCL's challenger for one update; return (log_w, switched, score,
+        poses drawn afresh from free space).
+
+        ``p`` (N,) are the tracked particles after motion, ``log_w`` (N,) their new
+        normalized log weights, ``per_tracker`` their average log-likelihood of ``scan`` per
+        measurement (nats) under the sensor model of ``converged``. Both clouds are scored
+        under the tracking model (``converged`` True; the tracker is scored again when it was
+        weighted under the global one, which is too broad to tell a lost tracker from a
+        found robot). A challenger starts from ``pool_particles`` poses drawn uniformly
+        from free space when w_fast / w_slow is below the dead zone; it is moved by the same
+        motion model, weighted (adaptively tempered, as the tracker) and resampled on its own
+        with ``refresh_share`` fresh poses. When its score (its per-measurement average
+        log-likelihood less the tracker's) averaged over the last ``confirm_updates`` exceeds
+        ``switch_nats``, the tracker's median scan agreement over them is below
+        ``switch_max_agreement`` and the challenger's (at its heaviest cluster) exceeds it by
+        ``switch_agreement_gap``, it replaces the tracker: its weighted poses are left in
+        ``challenger_taken`` and their log weights returned, with switched True. It is dropped
+        once the tracker's fit is back above the dead zone (after at least
+        ``confirm_updates``) or after ``max_updates``.
+        """
+        aug = self.config.augmented
+        rng = self.rng
+        self.challenger_taken = None
+        self.challenger_agreement = math.nan
+        c = self.challenger
+        if c is None:
+            if self.augmented.fit_ratio() >= aug.dead_zone:
+                return log_w, False, float("nan"), 0
+            c = init_uniform_free(self.free, aug.pool_particles, rng)
+            n_fresh = len(c)
+            self._challenger_scores = []
+            self._tracker_agreement = []
+            self._challenger_agreements = []
+        elif moved:
+            noise = rng.standard_normal((len(c), 3))
+            cx, cy, ct = sample_odometry_motion(
+                c.x, c.y, c.theta, odom_from, odom_to, self.alphas, noise
+            )
+            c = Particles(cx, cy, ct, c.log_w)
+            n_fresh = 0
+        else:
+            n_fresh = 0
+        npm = nats_per_measurement(self.sensor, scan)
+        if not converged:
+            llt = self.sensor.log_likelihood(p, scan, True)
+            llt = np.where(np.isnan(llt), -np.inf, llt)
+            per_tracker = normalized_weights(p.log_w + llt)[1] * npm
+        ll = self.sensor.log_likelihood(c, scan, True)
+        ll = np.where(np.isnan(ll), -np.inf, ll)
+        post = c.log_w + ll
+        alive = np.isfinite(post) & (post > -1e299)
+        if not alive.any():  # nothing fits anywhere: start afresh at the next low fit
+            self.challenger = None
+            return log_w, False, float("nan"), n_fresh
+        log_avg = normalized_weights(np.where(alive, post, -np.inf))[1]
+        score = float(log_avg * npm - per_tracker)
+        scores = self._challenger_scores
+        scores.append(score)
+        # The tracker's agreement on the previous scan (this scan's comes after its estimate).
+        last = self.last_health
+        self._tracker_agreement.append(last.scan_agreement if last is not None else math.nan)
+        ratio = self.config.adaptive_tempering_ess_ratio
+        scale = 1.0
+        if ratio is not None:
+            scale = adaptive_tempering(c.log_w, np.where(alive, ll, -1e300), ratio)
+        cw = np.where(alive, c.log_w + scale * ll, -np.inf)
+        cw = cw - normalized_weights(cw)[1]
+        cw = np.where(np.isfinite(cw), cw, -1e300)
+        c = Particles(c.x, c.y, c.theta, cw)
+        w = c.weights()
+        est_p = self.config.estimator
+        labels, n_labels = cluster_labels(c.x, c.y, c.theta, est_p.cell_m, est_p.cell_rad)
+        means, cluster_w = cluster_means(c.x, c.y, c.theta, w, labels, n_labels)
+        self.challenger_agreement = self.scan_agreement(means[int(np.argmax(cluster_w))], scan)
+        self._challenger_agreements.append(self.challenger_agreement)
+        if len(scores) >= aug.confirm_updates:
+            k = aug.confirm_updates
+            tracker = _median(self._tracker_agreement[-k:])
+            challenger = _median(self._challenger_agreements[-k:])
+            better = (
+                float(np.mean(scores[-k:])) > aug.switch_nats
+                and tracker < aug.switch_max_agreement
+                and challenger - tracker > aug.switch_agreement_gap
+            )
+            if better:
+                # The challenger explains the recent scans better: it becomes the tracker, with
+                # no ancestors in the tracked cloud. The smoothed path then jumps here, and
+                # mcl.refine moves the jump back to where the scans stopped fitting the old
+                # place (a challenger's own early history hops between look-alike places).
+                self.challenger = None
+                self.challenger_taken = c
+                self.augmented = self.augmented.restarted()
+                self._ancestor_labels = np.full(len(c), -1, dtype=np.int64)
+                return cw, True, score, n_fresh
+            if self.augmented.fit_ratio() >= aug.dead_zone or len(scores) >= aug.max_updates:
+                self.challenger = None
+                return log_w, False, score, n_fresh
+        n = aug.pool_particles
+        n_new = int(round(aug.refresh_share * n))
+        idx = self.resample(w, n - n_new, rng)
+        fresh = init_uniform_free(self.free, n_new, rng)
+        self.challenger = Particles(
+            np.concatenate([c.x[idx], fresh.x]),
+            np.concatenate([c.y[idx], fresh.y]),
+            np.concatenate([c.theta[idx], fresh.theta]),
+            np.full(n, -math.log(n)),
+        )
+        return log_w, False, score, n_fresh + n_new
 
     def _record_genealogy(self, p: Particles, w: F64, labels: np.ndarray, n_labels: int) -> F64:
         """Append this update's cluster means, weights and parents (mcl.smooth); return the

@@ -95,7 +95,12 @@ class RecoverySeries:
     ``n_injected`` int64 (S,) random particles injected by augmented MCL; ``log_w_slow``,
     ``log_w_fast`` float64 (S,) its long- and short-term average likelihood per measurement
     (nats, NaN before the first update); ``n_kept`` int64 (S,) clusters topped up to keep
-    their hypothesis; ``tempering_scale`` float64 (S,) the adaptive tempering factor.
+    their hypothesis; ``tempering_scale`` float64 (S,) the adaptive tempering factor;
+    ``n_challenger`` int64 (S,) poses in augmented MCL's challenger cloud, ``challenger_score``
+    float64 (S,) its per-measurement log-likelihood less the tracker's (nats per beam, NaN
+    without one), ``switched`` bool (S,) where it replaced the tracked cloud,
+    ``challenger_agreement`` float64 (S,) the scan agreement of its heaviest cluster (NaN
+    without one).
     """
 
     n_injected: I64
@@ -103,6 +108,10 @@ class RecoverySeries:
     log_w_fast: F64
     n_kept: I64
     tempering_scale: F64
+    n_challenger: I64
+    challenger_score: F64
+    switched: B1
+    challenger_agreement: F64
 
 
 @dataclass(frozen=True)
@@ -283,8 +292,9 @@ def run_filter(
     flags = np.zeros((4, s), dtype=np.bool_)
     vals = np.zeros((7, s))
     n_part = np.zeros(s, dtype=np.int64)
-    counts = np.zeros((2, s), dtype=np.int64)  # injected, kept
-    rec = np.zeros((3, s))  # log_w_slow, log_w_fast, tempering scale
+    counts = np.zeros((3, s), dtype=np.int64)  # injected, kept, challenger poses
+    rec = np.zeros((5, s))  # log_w_slow, log_w_fast, tempering, challenger score, agreement
+    switched = np.zeros(s, dtype=np.bool_)
     ranges = scans.ranges_m.astype(np.float64)
     t_start = time.perf_counter()
     prev = scans.odom[0]
@@ -298,8 +308,12 @@ def run_filter(
         cov[i] = est.cov
         flags[:, i] = (est.converged, h.updated, h.resampled, h.zero_likelihood)
         n_part[i] = h.n_particles
-        counts[:, i] = (h.n_injected, h.n_kept)
-        rec[:, i] = (h.log_w_slow, h.log_w_fast, h.tempering_scale)
+        counts[:, i] = (h.n_injected, h.n_kept, h.n_challenger)
+        rec[:, i] = (
+            h.log_w_slow, h.log_w_fast, h.tempering_scale, h.challenger_score,
+            h.challenger_agreement,
+        )  # fmt: skip
+        switched[i] = h.switched
         vals[:6, i] = (
             h.ess, h.spread_m, h.scan_agreement, h.odometry_jump_m, est.cluster_weight, 0.0
         )
@@ -316,6 +330,8 @@ def run_filter(
         resampled=flags[2], zero_likelihood=flags[3], ess=vals[0], n_particles=n_part,
         spread_m=vals[1], scan_agreement=vals[2], odometry_jump_m=vals[3],
         cluster_weight=vals[4], compute_ms=vals[6], seed=int(seed), filter_seconds=total,
-        recovery=RecoverySeries(counts[0], rec[0], rec[1], counts[1], rec[2]),
+        recovery=RecoverySeries(
+            counts[0], rec[0], rec[1], counts[1], rec[2], counts[2], rec[3], switched, rec[4]
+        ),
         smoothed_pose=smoothed,
     )  # fmt: skip

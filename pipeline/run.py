@@ -342,6 +342,10 @@ def _recovery_summary(result: RunResult) -> dict[str, Any]:
         "n_injected_total": int(rs.n_injected.sum()),
         "n_injection_steps": int((rs.n_injected > 0).sum()),
         "n_kept_hypotheses_max": int(rs.n_kept.max()) if rs.n_kept.size else 0,
+        "n_challenger_steps": int((rs.n_challenger > 0).sum()),
+        "challenger_switch_t_s": [
+            round(float(t - result.t_ns[0]) / 1e9, 3) for t in result.t_ns[rs.switched]
+        ],
     }
 
 
@@ -364,6 +368,10 @@ def summary_line(summary: dict[str, Any]) -> str:
         f"wall time {sec['wall']:.1f} s (filter {sec['filter_setup'] + sec['filter']:.1f} s, "
         f"recording {sec['recording'] + sec['step_hooks']:.1f} s)"
     )
+    switches = summary.get("challenger_switch_t_s") or []
+    if switches:
+        at = ", ".join(f"{t:.1f}" for t in switches)
+        text += f", relocalized (augmented MCL's challenger took over) at t={at} s"
     if not summary["localized"]:
         text += " [did not localize]"
     rec = summary["outputs"].get("recording")
@@ -498,6 +506,15 @@ def run(options: RunOptions, progress: Progress | None = None) -> RunOutcome:
                 "filter time (s)": timings.filter,
                 "mean compute per scan (ms)": float(result.compute_ms.mean()),
             }
+            rs = result.recovery
+            if rs is not None and rs.n_challenger.any():
+                t_sw = (result.t_ns[rs.switched] - result.t_ns[0]) / 1e9
+                results_table["augmented MCL: scans with a challenger"] = int(
+                    (rs.n_challenger > 0).sum()
+                )
+                results_table["augmented MCL: challenger took over at t (s)"] = (
+                    ", ".join(f"{x:.1f}" for x in t_sw) if t_sw.size else "never"
+                )
             info = RecordingInfo(
                 log_name=loaded.name,
                 source=str(loaded.source),

@@ -59,7 +59,9 @@ class ParticleHistory:
     """Thinned particle clouds of every step: call ``add`` from the filter's ``on_step``.
 
     ``x``, ``y``, ``theta`` (float32/float32/float32) and ``mass`` (float32) of all kept
-    particles, concatenated over steps; ``lengths`` (S,) how many each step kept.
+    particles, concatenated over steps; ``lengths`` (S,) how many each step kept. The poses of
+    augmented MCL's challenger cloud, while there is one, are kept apart: ``challenger_xy``
+    float32 (sum(challenger_lengths), 2), at most a quarter of ``max_particles`` per step.
     """
 
     max_particles: int
@@ -70,6 +72,7 @@ class ParticleHistory:
     _injected: list[NDArray[np.bool_]] = field(default_factory=list, repr=False)
     _lengths: list[int] = field(default_factory=list, repr=False)
     _last: Particles | None = field(default=None, repr=False)
+    _cxy: list[F32] = field(default_factory=list, repr=False)
 
     def __post_init__(self) -> None:
         if self.max_particles < 1:
@@ -84,6 +87,7 @@ class ParticleHistory:
         A step that left the set untouched (the motion gate held it) repeats the last snapshot.
         """
         p = pf.particles
+        self._add_challenger(step, getattr(pf, "challenger", None))
         if p is self._last and self._lengths:
             for parts in (self._x, self._y, self._theta, self._mass):
                 parts.append(parts[-1])
@@ -103,6 +107,25 @@ class ParticleHistory:
         inj = pf.injected if pf.injected.shape[0] == n else np.zeros(n, dtype=np.bool_)
         self._injected.append(inj[idx].copy())
         self._lengths.append(int(idx.shape[0]))
+
+    def _add_challenger(self, step: int, c: Particles | None) -> None:
+        """Keep up to a quarter of ``max_particles`` poses of the challenger cloud (or none)."""
+        if c is None:
+            self._cxy.append(np.zeros((0, 2), dtype=np.float32))
+            return
+        idx = thinning_indices(len(c), max(1, self.max_particles // 4), step)
+        self._cxy.append(np.stack([c.x[idx], c.y[idx]], axis=1).astype(np.float32))
+
+    @property
+    def challenger_lengths(self) -> I64:
+        """Return int64 (S,) the number of challenger poses kept per step (0: none)."""
+        return np.asarray([a.shape[0] for a in self._cxy], dtype=np.int64)
+
+    @property
+    def challenger_xy(self) -> F32:
+        """Return float32 (sum(challenger_lengths), 2) x_m, y_m of the kept challenger poses."""
+        out: F32 = np.concatenate(self._cxy) if self._cxy else np.zeros((0, 2), np.float32)
+        return out
 
     @property
     def lengths(self) -> I64:

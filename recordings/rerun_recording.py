@@ -5,7 +5,9 @@ Everything is sent after the run from whole-run arrays (``send_columns``), on tw
 timestamp when the log is stamped in Unix time). Entities, in map coordinates (metres):
 
 - ``world/map``: the occupancy map as an image, scaled by a static transform (static);
-- ``world/particles``: the particle cloud of each step, thinned, coloured by relative mass;
+- ``world/particles``: the particle cloud of each step, thinned, coloured by relative mass
+  (random poses injected into it by augmented MCL's "mix" mode in orange);
+  ``world/challenger``: augmented MCL's challenger cloud, while there is one (cyan);
 - ``world/estimate``: the pose (``/heading`` arrow, ``/covariance`` 2-sigma ellipse) and
   ``/trajectory`` (the path so far): the run's estimate, by default the smoothed (offline)
   one; ``world/online_estimate``: the filter's heaviest cluster at each step, when the
@@ -15,6 +17,7 @@ timestamp when the log is stamped in Unix time). Entities, in map coordinates (m
   ray-cast expected end points (optional);
 - ``world/dead_reckoning``: odometry alone, aligned at the first converged pose;
 - ``metrics/*``: ESS, particle count, position spread, scan agreement, compute ms per step;
+  augmented MCL's w_slow and w_fast, injected poses, challenger poses and challenger score;
 - ``info``: a markdown panel with the log, seed, parameters and results.
 
 Rerun's 2D view draws +y *down* the screen (image convention); ``log_world_frame`` flips
@@ -52,6 +55,7 @@ _EPOCH_THRESHOLD_NS = 10**17
 ENTITIES = (
     "world/map",
     "world/particles",
+    "world/challenger",
     "world/estimate",
     "world/estimate/heading",
     "world/estimate/covariance",
@@ -67,9 +71,12 @@ ENTITIES = (
     "metrics/kept_hypotheses",
     "metrics/w_slow",
     "metrics/w_fast",
+    "metrics/challenger",
+    "metrics/challenger_score",
     "info",
 )
 INJECTED_COLOR = (255, 70, 0)
+CHALLENGER_COLOR = (0, 230, 230)  # augmented MCL's challenger cloud
 
 CLASS_COLORS: dict[int, tuple[int, int, int]] = {
     HIT: (40, 200, 80),
@@ -300,12 +307,14 @@ def make_blueprint(grid: OccupancyGrid) -> Any:
                 ),
                 rrb.TimeSeriesView(name="Position spread (m)", origin="/metrics/spread_m"),
                 rrb.TimeSeriesView(
-                    name="Augmented MCL: w_slow, w_fast (log, nats per beam)",
-                    contents=["/metrics/w_slow", "/metrics/w_fast"],
+                    name="Augmented MCL: w_slow, w_fast, challenger score (nats per beam)",
+                    contents=["/metrics/w_slow", "/metrics/w_fast", "/metrics/challenger_score"],
                 ),
                 rrb.TimeSeriesView(
-                    name="Injected particles and kept hypotheses",
-                    contents=["/metrics/injected", "/metrics/kept_hypotheses"],
+                    name="Injected particles, challenger poses, kept hypotheses",
+                    contents=[
+                        "/metrics/injected", "/metrics/challenger", "/metrics/kept_hypotheses"
+                    ],
                 ),
                 rrb.TimeSeriesView(name="Compute per step (ms)", origin="/metrics/compute_ms"),
                 rrb.TextDocumentView(name="Run", origin="/info"),
@@ -391,6 +400,11 @@ def _log_all(
     )
     rec.log("world/particles", rr.Points2D.from_fields(radii=-1.5, draw_order=20.0), static=True)
     rec.log(
+        "world/challenger",
+        rr.Points2D.from_fields(radii=-1.5, draw_order=19.0, colors=[CHALLENGER_COLOR]),
+        static=True,
+    )
+    rec.log(
         "world/scan/end_points", rr.Points2D.from_fields(radii=-2.0, draw_order=25.0), static=True
     )
     rec.log(
@@ -433,6 +447,8 @@ def _log_all(
         "kept_hypotheses": ("kept hypotheses", (150, 90, 220)),
         "w_slow": ("log w_slow", (90, 90, 200)),
         "w_fast": ("log w_fast", (240, 90, 90)),
+        "challenger": ("challenger poses", CHALLENGER_COLOR),
+        "challenger_score": ("challenger score (nats per beam)", CHALLENGER_COLOR),
     }
     for key, (name, color) in series.items():
         rec.log(
@@ -452,6 +468,15 @@ def _log_all(
             indexes=times,
             columns=rr.Points2D.columns(positions=xy, colors=colors).partition(lengths),
         )
+        c_lengths = particles.challenger_lengths
+        if c_lengths.any():
+            rec.send_columns(
+                "world/challenger",
+                indexes=times,
+                columns=rr.Points2D.columns(positions=particles.challenger_xy).partition(
+                    c_lengths
+                ),
+            )
 
     if s:
         # --- estimate: pose, heading, covariance ellipse, growing trajectory ------------------
@@ -536,6 +561,8 @@ def _log_all(
             metrics["kept_hypotheses"] = rs.n_kept.astype(np.float64)
             metrics["w_slow"] = rs.log_w_slow
             metrics["w_fast"] = rs.log_w_fast
+            metrics["challenger"] = rs.n_challenger.astype(np.float64)
+            metrics["challenger_score"] = rs.challenger_score
         for key, values in metrics.items():
             ok = np.isfinite(values)
             if not ok.any():

@@ -19,7 +19,7 @@ def test_averages_follow_the_textbook_recursion() -> None:
 
 
 def test_no_injection_while_the_fit_is_steady_or_improving() -> None:
-    p = AugmentedParams(enabled=True)
+    p = AugmentedParams(enabled=True, mode="mix")
     s = AugmentedState()
     assert s.injection_share(p) == 0.0
     for k in range(200):
@@ -28,7 +28,7 @@ def test_no_injection_while_the_fit_is_steady_or_improving() -> None:
 
 
 def test_a_sudden_drop_injects_and_recovery_stops_it() -> None:
-    p = AugmentedParams(enabled=True, dead_zone=0.8, max_share=0.5)
+    p = AugmentedParams(enabled=True, mode="mix", dead_zone=0.8, max_share=0.5)
     s = AugmentedState()
     for _ in range(300):
         s = s.updated(-1.5, p)
@@ -44,7 +44,7 @@ def test_a_sudden_drop_injects_and_recovery_stops_it() -> None:
 
 
 def test_min_share_is_a_floor_once_the_averages_have_begun() -> None:
-    p = AugmentedParams(enabled=True, dead_zone=0.8, max_share=0.5, min_share=0.02)
+    p = AugmentedParams(enabled=True, mode="mix", dead_zone=0.8, max_share=0.5, min_share=0.02)
     s = AugmentedState()
     assert s.injection_share(p) == 0.0  # not begun: nothing to compare
     for _ in range(300):

@@ -159,12 +159,11 @@ def test_write_defaults(tmp_path: Path) -> None:
 def test_kidnap_preset_by_name(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.chdir(tmp_path)  # no file called "kidnap" here
     cfg = pc.load_config("kidnap")
-    aug = cfg.augmented
-    assert aug.enabled
     assert cfg.smoothing.move_jumps_across
-    # everything else keeps the defaults
+    # everything else keeps the defaults (augmented MCL's challenger is on in both)
     base = FilterConfig()
-    assert dataclasses.replace(cfg, augmented=base.augmented, smoothing=base.smoothing) == base
+    assert base.augmented.enabled and base.augmented.mode == "challenger"
+    assert dataclasses.replace(cfg, smoothing=base.smoothing) == base
     assert dataclasses.replace(cfg.smoothing, move_jumps_across=False) == base.smoothing
     assert pc.PRESETS["kidnap"].is_file()
 
@@ -173,7 +172,7 @@ def test_a_file_named_like_a_preset_wins(tmp_path: Path, monkeypatch: pytest.Mon
     monkeypatch.chdir(tmp_path)
     (tmp_path / "kidnap").write_text("[filter]\nn_particles = 1234\n", encoding="utf-8")
     cfg = pc.load_config("kidnap")
-    assert cfg.n_particles == 1234 and not cfg.augmented.enabled
+    assert cfg.n_particles == 1234 and not cfg.smoothing.move_jumps_across
 
 
 def test_unknown_name_lists_the_presets(tmp_path: Path) -> None:

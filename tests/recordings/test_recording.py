@@ -273,3 +273,43 @@ def test_failed_write_leaves_nothing(
             info=rrec.RecordingInfo("x", "x", 0, "", {}),
         )  # fmt: skip
     assert list(tmp_path.iterdir()) == []
+
+
+def test_the_challenger_cloud_is_recorded_while_there_is_one(run: Run, tmp_path: Path) -> None:
+    from types import SimpleNamespace
+
+    from mcl.filter import Particles
+
+    rng = np.random.default_rng(0)
+    s = len(run.scans)
+
+    def cloud(n: int) -> Particles:
+        return Particles(rng.uniform(0, 8, n), rng.uniform(0, 8, n), rng.uniform(-3, 3, n),
+                         np.full(n, -math.log(n)))  # fmt: skip
+
+    history = ParticleHistory(K)
+    for i in range(s):
+        pf = SimpleNamespace(
+            particles=cloud(800), injected=np.zeros(800, dtype=np.bool_), last_health=None,
+            challenger=cloud(3000) if 10 <= i < 20 else None,
+        )  # fmt: skip
+        history.add(i, pf)  # type: ignore[arg-type]
+    lengths = history.challenger_lengths
+    assert lengths[10:20].tolist() == [K // 4] * 10 and lengths.sum() == 10 * (K // 4)
+    assert history.challenger_xy.shape == (10 * (K // 4), 2)
+    info = rrec.RecordingInfo("small", "x", 7, "[filter]\n", {})
+    path = tmp_path / "c.rrd"
+    beams = classify_beams(
+        run.scans, run.result.pose, run.grid, run.pm.agreement, run.cfg.agreement_tolerance_m,
+        run.cfg.occupied_threshold,
+    )  # fmt: skip
+    rrec.write_recording(
+        path, scans=run.scans, result=run.result, grid=run.grid, beams=beams, info=info,
+        particles=history,
+    )  # fmt: skip
+    chunks = chunks_by_entity(path)["/world/challenger"]
+    steps = temporal_column(chunks, "step")
+    positions = temporal_column(chunks, "Points2D:positions")
+    kept = {st: len(p or []) for st, p in zip(steps, positions, strict=True)}
+    assert {st for st, n in kept.items() if n} == set(range(10, 20))
+    assert all(kept[st] == K // 4 for st in range(10, 20))
