@@ -11,7 +11,7 @@ Two ways to use the random poses (``mode``):
 
 - "mix", the textbook's: they join the tracked cloud and compete with it scan by scan.
 - "challenger": they form a second cloud of their own (sensor resetting with a validation
-  gate, after Lenser and Veloso 2000 and the multi-hypothesis test of Gutmann and Fox 2002).
+  gate: Lenser and Veloso 2000 reset from the sensor; the averages are Gutmann and Fox 2002's).
   The challenger is moved and weighted like the tracker and resampled on its own. Each update
   scores its per-measurement average likelihood against the tracker's (the log Bayes factor
   of "the robot is somewhere the challenger's poses say" against "where the tracker says",

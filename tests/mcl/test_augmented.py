@@ -1,4 +1,4 @@
-"""Augmented MCL's w_slow / w_fast bookkeeping and injection share (Thrun Table 8.3)."""
+"""Augmented MCL's w_slow / w_fast bookkeeping, injection share and settings (Thrun Table 8.3)."""
 
 from __future__ import annotations
 
@@ -57,10 +57,11 @@ def test_min_share_is_a_floor_once_the_averages_have_begun() -> None:
     assert s.injection_share(p) > 0.02
 
 
-def test_injection_is_off_by_default() -> None:
-    # Measured on the Wean logs (mcl.augmented docstring): the `kidnap` preset turns it on.
-    s = AugmentedState(-1.0, -9.0)
-    assert s.injection_share(AugmentedParams()) == 0.0
+def test_the_default_is_a_challenger_that_injects_nothing_into_the_tracked_cloud() -> None:
+    # Measured on the Wean logs (mcl.augmented docstring): "mix" lures the cloud away.
+    p = AugmentedParams()
+    assert p.enabled and p.mode == "challenger"
+    assert AugmentedState(-1.0, -9.0).injection_share(p) == 0.0
 
 
 def test_disabled_never_injects() -> None:
@@ -74,3 +75,35 @@ def test_invalid_rates_are_rejected() -> None:
         AugmentedParams(alpha_slow=0.2, alpha_fast=0.1)
     with pytest.raises(ValueError):
         AugmentedParams(min_share=0.6, max_share=0.5)
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"mode": "both"},
+        {"refresh_share": 1.0},
+        {"confirm_updates": 0},
+        {"confirm_updates": 50, "max_updates": 49},
+        {"switch_nats": -0.1},
+        {"switch_max_agreement": 0.0},
+        {"switch_agreement_gap": 1.0},
+        {"pool_particles": 0},
+    ],
+)
+def test_invalid_challenger_settings_are_rejected(kwargs: dict[str, object]) -> None:
+    with pytest.raises(ValueError):
+        AugmentedParams(**kwargs)  # type: ignore[arg-type]
+
+
+def test_the_fit_ratio_is_capped_at_one_and_restarting_resets_w_fast() -> None:
+    assert AugmentedState().fit_ratio() == 1.0
+    assert AugmentedState(-1.0, -0.5).fit_ratio() == 1.0
+    s = AugmentedState(-1.0, -3.0)
+    assert s.fit_ratio() == pytest.approx(math.exp(-2.0))
+    assert s.restarted() == AugmentedState(-1.0, -1.0)
+
+
+def test_challenger_mode_never_injects_into_the_tracked_cloud() -> None:
+    s = AugmentedState(-1.0, -9.0)  # a fit far below the dead zone
+    assert s.injection_share(AugmentedParams(mode="challenger")) == 0.0
+    assert s.injection_share(AugmentedParams(mode="mix")) > 0.0

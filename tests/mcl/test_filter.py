@@ -339,6 +339,7 @@ DETERMINISM_SCRIPT = textwrap.dedent(
     import numpy as np
     import numba
     from pipeline.cache import load_or_build_range_table
+    from mcl.augmented import AugmentedParams
     from mcl.filter import FilterConfig
     from mcl.kld import KldParams
     from mcl.localize import prepare_map, run_filter
@@ -362,6 +363,12 @@ DETERMINISM_SCRIPT = textwrap.dedent(
             n_particles=200, ray_caster="exact", beam=beam, kld=KldParams(enabled=False)),
         "likelihood_field": FilterConfig(
             n_particles=1500, sensor_model="likelihood_field", kld=kld),
+        # augmented MCL's challenger from the first updates on: any scan that fits worse than
+        # the recent average starts one (the textbook dead zone, w_fast the scan itself)
+        "challenger": FilterConfig(
+            n_particles=1500, beam=beam, kld=kld, augmented=AugmentedParams(
+                dead_zone=1.0, alpha_slow=0.5, alpha_fast=1.0, start_when_converged=False,
+                pool_particles=2000, confirm_updates=5)),
     }
     pm = prepare_map(grid, configs["beam-table"], table)  # same thresholds for all three
     arrays = {}
@@ -373,7 +380,9 @@ DETERMINISM_SCRIPT = textwrap.dedent(
         p = last["p"]
         for k, v in (("pose", r.pose), ("cov", r.cov), ("ess", r.ess), ("x", p.x), ("y", p.y),
                      ("theta", p.theta), ("log_w", p.log_w), ("resampled", r.resampled),
-                     ("smoothed", r.smoothed_pose)):
+                     ("smoothed", r.smoothed_pose),
+                     ("n_challenger", r.recovery.n_challenger),
+                     ("challenger_score", r.recovery.challenger_score)):
             arrays[name + "/" + k] = v
     np.savez(out, **arrays)
     """
@@ -422,14 +431,15 @@ def test_same_seed_is_bit_identical_with_1_and_2_threads(
         assert proc.returncode == 0, f"NUMBA_NUM_THREADS={t}:\n{out}"
     a = np.load(tmp_path / "t1.npz")
     b = np.load(tmp_path / "t2.npz")
-    assert sorted(a.files) == sorted(b.files) and len(a.files) == 27
+    assert sorted(a.files) == sorted(b.files) and len(a.files) == 44
     for k in a.files:
         assert a[k].dtype == b[k].dtype and a[k].shape == b[k].shape, k
         assert a[k].tobytes() == b[k].tobytes(), f"{k} differs between 1 and 2 threads"
-    for name in ("beam-table", "beam-exact", "likelihood_field"):
+    for name in ("beam-table", "beam-exact", "likelihood_field", "challenger"):
         pose = a[f"{name}/pose"]
         assert np.isfinite(pose).all() and np.ptp(pose[:, 0]) > 0.0  # the runs did something
         assert a[f"{name}/resampled"].any()
+    assert a["challenger/n_challenger"].any()  # the challenger ran
 
 
 def test_same_seed_same_run_in_process(room_pm: PreparedMap) -> None:
