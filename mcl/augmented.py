@@ -18,10 +18,11 @@ Two ways to use the random poses (``mode``):
   per beam). The challenger replaces the tracker only when it has out-scored it by
   ``switch_nats`` on average over the last ``confirm_updates`` updates while the tracker's
   median scan agreement is below ``switch_max_agreement`` and the challenger's exceeds it by
-  ``switch_agreement_gap``. A fit that drops for
-  a few seconds where the map is wrong (people, doors) starts a challenger; the drop passes,
-  the tracker fits again and out-scores any look-alike place, and the challenger is dropped.
-  After a kidnapping the tracker keeps fitting badly and the challenger takes over.
+  ``switch_agreement_gap``. A fit that drops for a few seconds where the map is wrong
+  (people, doors) starts a challenger. A look-alike place may then out-score the tracker on
+  the likelihood, but the tracker still ends more of its beams near walls; the fit comes
+  back and the challenger is dropped. After a kidnapping the tracker keeps fitting badly,
+  the challenger fits the walls better, and it takes over.
 """
 
 from __future__ import annotations
