@@ -245,6 +245,28 @@ class AgreementMap:
     origin_y_m: float
 
 
+def _alive(log_w: F64, ll: F64) -> B1:
+    """Return bool (N,): particles whose prior x likelihood is positive (weight-0 particles,
+    log_w = -1e300, and -inf likelihoods do not count); ``ll`` has no NaN."""
+    post = log_w + ll
+    out: B1 = np.isfinite(post) & (post > -1e299)
+    return out
+
+
+def _posterior(log_w: F64, ll: F64, alive: B1, ess_ratio: float | None) -> tuple[F64, float]:
+    """Return (normalized log weights (N,), tempering scale) after weighting by ``ll`` (N,).
+
+    The scale is adaptive tempering's (Jasra et al. 2011) when ``ess_ratio`` is set, else 1;
+    particles not ``alive`` get the floor -1e300.
+    """
+    scale = 1.0
+    if ess_ratio is not None:
+        scale = adaptive_tempering(log_w, np.where(alive, ll, -1e300), ess_ratio)
+    post = np.where(alive, log_w + scale * ll, -np.inf)
+    out = post - normalized_weights(post)[1]
+    return np.where(np.isfinite(out), out, -1e300), scale
+
+
 def _median(values: list[float]) -> float:
     """Return the median of the finite values (0 when there are none)."""
     a = np.asarray(values, dtype=np.float64)
@@ -290,7 +312,6 @@ class ParticleFilter:
         # Augmented MCL's challenger cloud (mode "challenger"; None while the fit is good) and
         # its per-update scores against the tracker (nats per beam).
         self.challenger: Particles | None = None
-        self.challenger_taken: Particles | None = None  # the challenger that just took over
         self._challenger_scores: list[float] = []
         self._tracker_agreement: list[float] = []  # the tracker's, beside each score
         self._challenger_agreements: list[float] = []  # at its heaviest cluster, per update
@@ -346,23 +367,14 @@ class ParticleFilter:
             converged = self.last_estimate is not None and self.last_estimate.converged
             ll = self.sensor.log_likelihood(p, scan, converged)
             ll = np.where(np.isnan(ll), -np.inf, ll)
-            # Judge on prior x likelihood: weight-0 particles (log_w = -1e300) do not count.
-            post = p.log_w + ll
-            alive = np.isfinite(post) & (post > -1e299)
+            alive = _alive(p.log_w, ll)
             if not alive.any():
                 zero = True
                 self.zero_likelihood_events += 1
                 log_w = p.log_w
             else:
-                ratio = self.config.adaptive_tempering_ess_ratio
-                if ratio is not None:
-                    finite_ll = np.where(alive, ll, -1e300)
-                    tempering = adaptive_tempering(p.log_w, finite_ll, ratio)
-                    post = np.where(alive, p.log_w + tempering * ll, -np.inf)
-                else:
-                    post = np.where(alive, post, -np.inf)
-                log_w = post - normalized_weights(post)[1]
-                log_w = np.where(np.isfinite(log_w), log_w, -1e300)
+                ess_ratio = self.config.adaptive_tempering_ess_ratio
+                log_w, tempering = _posterior(p.log_w, ll, alive, ess_ratio)
                 aug_params = self.config.augmented
                 if aug_params.enabled and (converged or not aug_params.start_when_converged
                                            or self.augmented.log_w_slow is not None):
@@ -372,12 +384,11 @@ class ParticleFilter:
                     self.augmented = self.augmented.updated(per, self.config.augmented)
                     if aug_params.mode == "challenger":
                         assert odom_from is not None
-                        log_w, switched, challenger_score, n_injected = self._challenger_step(
-                            p, log_w, scan, odom_from, odom, moved, per, converged
+                        taken, challenger_score, n_injected = self._challenger_step(
+                            p, scan, odom_from, odom, moved, per, converged
                         )
-                        if switched:
-                            assert self.challenger_taken is not None
-                            p = self.challenger_taken
+                        if taken is not None:  # the challenger replaces the tracked cloud
+                            p, log_w, switched = taken, taken.log_w, True
             p = Particles(p.x, p.y, p.theta, log_w)
             w = p.weights()
             ess = effective_sample_size(w)
@@ -427,19 +438,18 @@ class ParticleFilter:
     def _challenger_step(
         self,
         p: Particles,
-        log_w: F64,
         scan: Scan,
         odom_from: F64,
         odom_to: F64,
         moved: bool,
         per_tracker: float,
         converged: bool,
-    ) -> tuple[F64, bool, float, int]:
-        """Run augmented MCL's challenger for one update; return (log_w, switched, score,
-        poses drawn afresh from free space).
+    ) -> tuple[Particles | None, float, int]:
+        """Run augmented MCL's challenger for one update; return (the challenger's weighted
+        particles if it takes over, else None; its score; poses drawn afresh from free space).
 
-        ``p`` (N,) are the tracked particles after motion, ``log_w`` (N,) their new
-        normalized log weights, ``per_tracker`` their average log-likelihood of ``scan`` per
+        ``p`` (N,) are the tracked particles after motion (prior weights), ``per_tracker``
+        their average log-likelihood of ``scan`` per
         measurement (nats) under the sensor model of ``converged``. Both clouds are scored
         under the tracking model (``converged`` True; the tracker is scored again when it was
         weighted under the global one, which is too broad to tell a lost tracker from a
@@ -450,19 +460,17 @@ class ParticleFilter:
         log-likelihood less the tracker's) averaged over the last ``confirm_updates`` exceeds
         ``switch_nats``, the tracker's median scan agreement over them is below
         ``switch_max_agreement`` and the challenger's (at its heaviest cluster) exceeds it by
-        ``switch_agreement_gap``, it replaces the tracker: its weighted poses are left in
-        ``challenger_taken`` and their log weights returned, with switched True. It is dropped
+        ``switch_agreement_gap``, it replaces the tracker: its weighted poses are returned.
+        It is dropped
         once the tracker's fit is back above the dead zone (after at least
         ``confirm_updates``) or after ``max_updates``.
         """
         aug = self.config.augmented
         rng = self.rng
-        self.challenger_taken = None
-        self.challenger_agreement = math.nan
         c = self.challenger
         if c is None:
             if self.augmented.fit_ratio() >= aug.dead_zone:
-                return log_w, False, float("nan"), 0
+                return None, float("nan"), 0
             c = init_uniform_free(self.free, aug.pool_particles, rng)
             n_fresh = len(c)
             self._challenger_scores = []
@@ -484,25 +492,18 @@ class ParticleFilter:
             per_tracker = normalized_weights(p.log_w + llt)[1] * npm
         ll = self.sensor.log_likelihood(c, scan, True)
         ll = np.where(np.isnan(ll), -np.inf, ll)
-        post = c.log_w + ll
-        alive = np.isfinite(post) & (post > -1e299)
+        alive = _alive(c.log_w, ll)
         if not alive.any():  # nothing fits anywhere: start afresh at the next low fit
             self.challenger = None
-            return log_w, False, float("nan"), n_fresh
-        log_avg = normalized_weights(np.where(alive, post, -np.inf))[1]
+            return None, float("nan"), n_fresh
+        log_avg = normalized_weights(np.where(alive, c.log_w + ll, -np.inf))[1]
         score = float(log_avg * npm - per_tracker)
         scores = self._challenger_scores
         scores.append(score)
         # The tracker's agreement on the previous scan (this scan's comes after its estimate).
         last = self.last_health
         self._tracker_agreement.append(last.scan_agreement if last is not None else math.nan)
-        ratio = self.config.adaptive_tempering_ess_ratio
-        scale = 1.0
-        if ratio is not None:
-            scale = adaptive_tempering(c.log_w, np.where(alive, ll, -1e300), ratio)
-        cw = np.where(alive, c.log_w + scale * ll, -np.inf)
-        cw = cw - normalized_weights(cw)[1]
-        cw = np.where(np.isfinite(cw), cw, -1e300)
+        cw, _ = _posterior(c.log_w, ll, alive, self.config.adaptive_tempering_ess_ratio)
         c = Particles(c.x, c.y, c.theta, cw)
         w = c.weights()
         est_p = self.config.estimator
@@ -525,13 +526,12 @@ class ParticleFilter:
                 # mcl.refine moves the jump back to where the scans stopped fitting the old
                 # place (a challenger's own early history hops between look-alike places).
                 self.challenger = None
-                self.challenger_taken = c
                 self.augmented = self.augmented.restarted()
                 self._ancestor_labels = np.full(len(c), -1, dtype=np.int64)
-                return cw, True, score, n_fresh
+                return c, score, n_fresh
             if self.augmented.fit_ratio() >= aug.dead_zone or len(scores) >= aug.max_updates:
                 self.challenger = None
-                return log_w, False, score, n_fresh
+                return None, score, n_fresh
         n = aug.pool_particles
         n_new = int(round(aug.refresh_share * n))
         idx = self.resample(w, n - n_new, rng)
@@ -542,7 +542,7 @@ class ParticleFilter:
             np.concatenate([c.theta[idx], fresh.theta]),
             np.full(n, -math.log(n)),
         )
-        return log_w, False, score, n_fresh + n_new
+        return None, score, n_fresh + n_new
 
     def _record_genealogy(self, p: Particles, w: F64, labels: np.ndarray, n_labels: int) -> F64:
         """Append this update's cluster means, weights and parents (mcl.smooth); return the
