@@ -18,6 +18,7 @@ from mcl.estimate import Estimate, EstimatorParams, cluster_labels, estimate_pos
 from mcl.hypotheses import HypothesisParams, keep_hypotheses
 from mcl.kld import KldParams, kld_count
 from mcl.motion import OdometryMotionParams, compose_delta, odometry_delta, sample_odometry_motion
+from mcl.particles import Particles
 from mcl.policy import PolicyState, ResamplePolicy, make_policy
 from mcl.resample import (
     RESAMPLERS,
@@ -27,50 +28,7 @@ from mcl.resample import (
 )
 from mcl.sensor import BeamModelParams, LikelihoodFieldParams, end_point_near_mask
 from mcl.smooth import GenealogyStep, SmoothingParams, cluster_means, cluster_parents
-from mcl.types import B1, F64, OccupancyGrid
-
-
-@dataclass
-class Particles:
-    """Particle set as a struct of contiguous float64 arrays (N,): x_m, y_m, theta_rad, log_w."""
-
-    x: F64
-    y: F64
-    theta: F64
-    log_w: F64
-
-    def __len__(self) -> int:
-        return int(self.x.shape[0])
-
-    def weights(self) -> F64:
-        """Return the normalized weights (N,)."""
-        return normalized_weights(self.log_w)[0]
-
-    def take(self, idx: np.ndarray) -> Particles:
-        """Return the particles at ``idx`` with equal weights (a new set)."""
-        n = idx.shape[0]
-        return Particles(
-            np.ascontiguousarray(self.x[idx]),
-            np.ascontiguousarray(self.y[idx]),
-            np.ascontiguousarray(self.theta[idx]),
-            np.full(n, -math.log(n)),
-        )
-
-
-@dataclass(frozen=True)
-class Control:
-    """Odometry control: odometry poses (3,) x_m, y_m, theta_rad at the previous and this scan."""
-
-    odom_prev: F64
-    odom_cur: F64
-
-
-@dataclass(frozen=True)
-class Scan:
-    """One laser scan: ``ranges_m`` float64 (B,), laser ``offset`` (3,) in base_link."""
-
-    ranges_m: F64
-    offset: F64
+from mcl.types import B1, F64, Control, OccupancyGrid, Scan
 
 
 @dataclass(frozen=True)

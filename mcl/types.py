@@ -134,3 +134,19 @@ class OdometrySequence:
 
     t_ns: I64
     pose: F64 = field(repr=False)
+
+
+@dataclass(frozen=True)
+class Control:
+    """Odometry control: odometry poses (3,) x_m, y_m, theta_rad at the previous and this scan."""
+
+    odom_prev: F64
+    odom_cur: F64
+
+
+@dataclass(frozen=True)
+class Scan:
+    """One laser scan: ``ranges_m`` float64 (B,), laser ``offset`` (3,) in base_link."""
+
+    ranges_m: F64
+    offset: F64
