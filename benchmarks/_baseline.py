@@ -2,7 +2,7 @@
 
 The machine is shared, so a benchmark's numbers drift with other load; timing the baseline
 and the current kernel alternately in one process, on the same inputs, keeps the ratio
-meaningful. ``module_at(rev, "mcl/sensor.py")`` returns that file at ``rev`` as a separate
+meaningful. ``module_at(rev, "mcl/sensors/beam.py")`` returns that file at ``rev`` as a separate
 module (its own imports resolve to the current package; its Numba kernels are cached next to
 the copy, keyed by the commit, so only the first run compiles them).
 """
@@ -23,8 +23,12 @@ from types import ModuleType
 REPO = Path(__file__).resolve().parents[1]
 
 
-def module_at(rev: str, relpath: str) -> ModuleType:
-    """Return ``relpath`` (e.g. "mcl/raycast.py") as of git revision ``rev``, imported anew."""
+def module_at(rev: str, *relpaths: str) -> ModuleType:
+    """Return the first of ``relpaths`` that exists at git revision ``rev``, imported anew.
+
+    Give the module's current path first and the paths it had in older revisions after it
+    (e.g. "mcl/raycast/table.py", "mcl/raycast.py").
+    """
 
     def git(*args: str) -> str:
         return subprocess.run(
@@ -32,6 +36,11 @@ def module_at(rev: str, relpath: str) -> ModuleType:
         ).stdout
 
     commit = git("rev-parse", "--verify", f"{rev}^{{commit}}").strip()
+    listed = set(git("ls-tree", "-r", "--name-only", commit).splitlines())
+    found = [r for r in relpaths if r in listed]
+    if not found:
+        raise SystemExit(f"none of {', '.join(relpaths)} exists at {rev}")
+    relpath = found[0]
     src = git("show", f"{commit}:{relpath}")
     key = hashlib.sha256(f"{commit}:{relpath}".encode()).hexdigest()[:16]
     folder = Path(tempfile.gettempdir()) / f"mcl-baseline-{key}"

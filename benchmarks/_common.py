@@ -128,12 +128,13 @@ def header(title: str) -> None:
 
 
 def mcl_source_hash() -> str:
-    """Return a short sha256 of mcl/*.py: which filter code a result was measured on."""
+    """Return a short sha256 of mcl/**/*.py: which filter code a result was measured on."""
     import hashlib
 
     h = hashlib.sha256()
-    for f in sorted((REPO / "mcl").glob("*.py")):
-        h.update(f.name.encode() + b"\0" + f.read_bytes())
+    root = REPO / "mcl"
+    for f in sorted(root.rglob("*.py")):
+        h.update(f.relative_to(root).as_posix().encode() + b"\0" + f.read_bytes())
     return h.hexdigest()[:12]
 
 

@@ -131,7 +131,7 @@ def _mcl(*args: str) -> str:
 def simulated(duration_s: float, seed: int, beam_step: int) -> bool:
     """Simulate, calibrate against the truth, print learned vs true; return all within 20%."""
     from mcl.simulate import LaserParams, OdometryParams
-    from pipeline.calibrate import CalibrateOptions, calibrate
+    from pipeline.calibrate.command import CalibrateOptions, calibrate
 
     lam = LaserParams().lambda_short_per_m
     all_ok = True
@@ -197,7 +197,7 @@ def simulated(duration_s: float, seed: int, beam_step: int) -> bool:
 
 def calibrate_log(log: str, out_dir: Path, calib_seed: int, tries: int, beam_step: int) -> object:
     """Calibrate a bundled log from a defaults run; write ``out_dir/LOG.toml``."""
-    from pipeline.calibrate import CalibrateOptions, calibrate
+    from pipeline.calibrate.command import CalibrateOptions, calibrate
 
     return calibrate(
         CalibrateOptions(
@@ -209,7 +209,7 @@ def calibrate_log(log: str, out_dir: Path, calib_seed: int, tries: int, beam_ste
 
 def real(logs: list[str], out_dir: Path, calib_seed: int, tries: int, beam_step: int) -> None:
     """Print the learned parameters per log (and write the configs)."""
-    from pipeline.calibrate import CalibrationOutcome
+    from pipeline.calibrate.command import CalibrationOutcome
 
     rows = []
     for log in logs:

@@ -24,9 +24,9 @@ noise draws, weight normalization, ESS, policy, Particles bookkeeping and run_fi
 per-scan recording. The wrapped run repeats the timed run's computations exactly (same seed);
 a wrapper costs about a microsecond per call.
 
-``--baseline REV``: whole runs with the fused beam kernel of mcl/sensor.py at git revision
-REV (swapped into mcl.models) and with the current one, in turns, twice each: filter
-seconds, CPU seconds of all threads, and whether the trajectories are identical.
+``--baseline REV``: whole runs with the fused beam kernel of mcl/sensors/beam.py at git
+revision REV (swapped into mcl.sensors.beam_model) and with the current one, in turns, twice
+each: filter seconds, CPU seconds of all threads, and whether the trajectories are identical.
 """
 
 from __future__ import annotations
@@ -200,9 +200,9 @@ def compare_with(
     rev: str, scans: Any, pm: Any, cfg: FilterConfig, seed: int, ref: RunResult
 ) -> None:
     """Run the filter with REV's fused beam kernel and the current one in turns."""
-    import mcl.models as mcl_models
+    import mcl.sensors.beam_model as mcl_models
 
-    old = _baseline.module_at(rev, "mcl/sensor.py")
+    old = _baseline.module_at(rev, "mcl/sensors/beam.py", "mcl/sensor.py")
     now = mcl_models.beam_loglik_range_table
     rows = []
     try:

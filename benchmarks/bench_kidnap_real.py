@@ -32,12 +32,11 @@ from converters.bundled import bundled_log_path  # noqa: E402
 from converters.kidnap import kidnap_log  # noqa: E402
 from mcl.metrics import agreement_metrics  # noqa: E402
 from pipeline.config import load_config  # noqa: E402
-from pipeline.run import (  # noqa: E402
+from pipeline.run import RunOptions, run  # noqa: E402
+from pipeline.summary import (  # noqa: E402
     LOCALIZED_LAST_FRACTION,
     LOCALIZED_MAX_JUMP_M,
     LOCALIZED_MIN_AGREEMENT,
-    RunOptions,
-    run,
 )
 
 LOGS = ("robotdata1", "robotdata2", "robotdata3", "robotdata4", "robotdata5")

@@ -2,10 +2,10 @@
 
 Run from the repository root: ``.venv/bin/python benchmarks/bench_landmarks.py
 [--n 100 200 500 1000 2000 5000 10000 20000 50000 100000] [--seeds 5] [--steps 200]
-[--variants plain roughening tempering tempering+roughening] [--png docs/landmark_accuracy.png]
-[--layer workqueue]``.
+[--variants plain roughening tempering tempering+roughening]
+[--png docs/images/landmark_accuracy.png] [--layer workqueue]``.
 
-The scenario is the seed's (mcl.landmark_sim defaults): a 10 m x 10 m walled map, 6 landmarks,
+The scenario is the seed's (mcl.sim.landmarks defaults): a 10 m x 10 m walled map, 6 landmarks,
 a robot driving a 5 m x 5 m loop in 0.15 m commanded steps, 200 steps; range-only measurements
 with noise std 0.1 m; true motion = command + odometry-model noise alpha1..4 = 0.01, 0.001,
 0.01, 0.001 (Thrun Table 5.6), which the filter's motion model matches. Each seed simulates
@@ -194,7 +194,9 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--steps", type=int, default=200)
     ap.add_argument("--variants", nargs="+", choices=list(all_variants), default=list(all_variants))
-    ap.add_argument("--png", type=Path, default=C.REPO / "docs" / "landmark_accuracy.png")
+    ap.add_argument(
+        "--png", type=Path, default=C.REPO / "docs" / "images" / "landmark_accuracy.png"
+    )
     ap.add_argument(
         "--impoverishment-n", type=int, nargs="*", default=[2000],
         help="N for the no-motion-noise table (none: skip it)",

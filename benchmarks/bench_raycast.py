@@ -5,7 +5,7 @@ Run: ``.venv/bin/python benchmarks/bench_raycast.py [--poses 10000] [--repeats 3
 10,000 random free-space poses (uniform in free cells, uniform heading) x 180 beams at
 1 degree, max range 81.83 m. Times are the best of ``--repeats`` after a warm-up call
 (JIT compile excluded); the table build is timed after a small warm-up build. With
-``--baseline REV`` the exact and table casters of mcl/raycast.py at git revision REV are timed
+``--baseline REV`` the exact and table casters (mcl/raycast/) at git revision REV are timed
 in turns with the current ones on the same rays (the machine is shared: the ratio is what
 survives other load) and their outputs compared byte for byte.
 """
@@ -137,16 +137,17 @@ def compare_with(
     repeats: int, threads: list[int],
 ) -> None:  # fmt: skip
     """Time the exact and table casters at ``rev`` and now, in turns; check equal outputs."""
-    old = _baseline.module_at(rev, "mcl/raycast.py")
+    old_exact = _baseline.module_at(rev, "mcl/raycast/exact.py", "mcl/raycast.py")
+    old_table = _baseline.module_at(rev, "mcl/raycast/table.py", "mcl/raycast.py")
     n_rays = poses.shape[0] * beams.shape[0]
     targs = (table.cell_index, table.ranges_cm, table.n_angles, table.resolution_m,
              table.origin_x_m, table.origin_y_m)  # fmt: skip
     occ = (ray_map.occupied, ray_map.resolution_m, ray_map.origin_x_m, ray_map.origin_y_m)
     exact_now = make_caster("exact", ray_map=ray_map)
     pairs = {
-        "exact": (lambda: old.cast_exact_many(*occ, poses, beams, MAX_RANGE_M),
+        "exact": (lambda: old_exact.cast_exact_many(*occ, poses, beams, MAX_RANGE_M),
                   lambda: exact_now.cast_many(poses, beams, MAX_RANGE_M)),
-        "table": (lambda: old.cast_table_many(*targs, poses, beams, MAX_RANGE_M),
+        "table": (lambda: old_table.cast_table_many(*targs, poses, beams, MAX_RANGE_M),
                   lambda: cast_table_many(*targs, poses, beams, MAX_RANGE_M)),
     }  # fmt: skip
     print(f"# in turns with {rev} (best of {repeats}; M rays per wall s best / median, and per "

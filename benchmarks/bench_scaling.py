@@ -31,6 +31,7 @@ import _common as C
 import numba
 import numpy as np
 
+from mcl.diagnostics.agreement import ScanAgreement
 from mcl.filter import Control, FilterConfig, ParticleFilter, Scan, SensorLike, init_uniform_free
 from mcl.localize import PreparedMap, geometry_of, make_sensor, prepare_map
 from mcl.sensor import BeamModelParams
@@ -44,10 +45,10 @@ def new_filter(
     c = dataclasses.replace(cfg, n_particles=n)
     rng = np.random.Generator(np.random.PCG64(seed))
     particles = init_uniform_free(pm.free, n, rng)
-    return ParticleFilter(
-        c, sensor, pm.free, pm.agreement, scans.beam_angles_rad(), scans.range_max_m, rng,
-        particles,
-    )  # fmt: skip
+    agreement = ScanAgreement(
+        pm.agreement, scans.beam_angles_rad(), scans.range_max_m, c.agreement_tolerance_m
+    )
+    return ParticleFilter(c, sensor, pm.free, rng, particles, agreement=agreement)
 
 
 def step(pf: ParticleFilter, scans: ScanSequence, ranges: np.ndarray, i: int) -> None:

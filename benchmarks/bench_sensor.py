@@ -7,13 +7,11 @@ One call of ``SensorModel.log_likelihood(particles, scan)`` as the filter makes 
 beams, ``beam_step=1``; weights, z bins, laser offset and tempering included) for N particles
 uniform over the free cells with uniform heading, on one robotdata1 scan. Models: the beam
 model on the range table (the default, fused lookup + tabulated log p), the likelihood field,
-the likelihood field through its per-cell log p table (mcl.sensor.likelihood_field_table;
-what mcl.models does not use yet), and the beam model over the exact caster (expected
-ranges cast per call, in chunks). Each
+and the beam model over the exact caster (expected ranges cast per call, in chunks). Each
 (model, N, threads) is the best of ``--repeats`` calls after one warm-up call (JIT compile or
 cache load excluded). Throughput = N x beams / time, in millions per second.
 
-``--baseline REV``: the fused beam kernel of mcl/sensor.py at git revision REV and the current
+``--baseline REV``: the fused beam kernel of mcl/sensors/beam.py at git revision REV and the current
 one, timed in turns on the same inputs (the machine is shared: the ratio survives other load),
 outputs compared byte for byte; particles uniform over free space ("random", the global
 phase) and a converged-like cloud (0.2 m, 3 deg around a pose in open space: few table rows,
@@ -31,50 +29,11 @@ import _common as C
 import numba
 import numpy as np
 
-from mcl.filter import FilterConfig, Particles, Scan
+from mcl.filter import FilterConfig, Scan
 from mcl.localize import PreparedMap, geometry_of, make_sensor, prepare_map
-from mcl.sensor import (
-    BeamModelParams,
-    LikelihoodFieldParams,
-    ScanGeometry,
-    likelihood_field_loglik_table,
-    likelihood_field_off_map,
-    likelihood_field_table,
-)
+from mcl.sensor import BeamModelParams, LikelihoodFieldParams
 
 TARGET_M_PER_S = 150.0  # beam model on the range table, 2 threads
-
-
-class LikelihoodFieldTable:
-    """The likelihood field through its per-cell log p table (mcl.sensor), as a sensor model."""
-
-    def __init__(self, pm: PreparedMap, params: LikelihoodFieldParams, geometry: ScanGeometry):
-        a = pm.agreement
-        s = params.z_hit + params.z_rand
-        zh, zr = params.z_hit / s, params.z_rand / s
-        rmax = geometry.range_max_m
-        self.cells = likelihood_field_table(
-            a.dist_m, rmax, zh, zr, params.sigma_hit_m, params.max_distance_m
-        )
-        self.off_map = likelihood_field_off_map(
-            rmax, zh, zr, params.sigma_hit_m, params.max_distance_m
-        )
-        self.idx = np.arange(0, geometry.n_beams, params.beam_step)
-        self.beams = geometry.beam_angles_rad()[self.idx]
-        self.pm, self.params, self.rmax = pm, params, rmax
-        self.floor = float(np.log(zr / rmax)) - 1.0
-
-    def log_likelihood(self, p: Particles, scan: Scan) -> np.ndarray:
-        """Return tempered log p(scan | particle) (N,), off-free-space particles at the floor."""
-        a = self.pm.agreement
-        ll = likelihood_field_loglik_table(
-            p.x, p.y, p.theta, np.ascontiguousarray(scan.offset, dtype=np.float64), self.beams,
-            np.ascontiguousarray(scan.ranges_m[self.idx]), self.rmax, self.cells, self.off_map,
-            a.resolution_m, a.origin_x_m, a.origin_y_m,
-        )  # fmt: skip
-        ll[~self.pm.admissible.contains(p.x, p.y)] = self.floor * self.idx.shape[0]
-        out: np.ndarray = self.params.tempering * ll
-        return out
 
 
 def main() -> None:
@@ -107,7 +66,6 @@ def main() -> None:
         "likelihood_field": make_sensor(
             pm, dataclasses.replace(base, sensor_model="likelihood_field"), geometry
         ),
-        "likelihood_field/table": LikelihoodFieldTable(pm, lf, geometry),
         "beam/exact": make_sensor(pm, dataclasses.replace(base, ray_caster="exact"), geometry),
     }
     n_beams = len(range(0, geometry.n_beams, 1))
@@ -157,8 +115,8 @@ def compare_with(
     repeats: int,
 ) -> None:  # fmt: skip
     """Time the fused beam kernel at ``rev`` and now in turns; check equal outputs."""
-    old = _baseline.module_at(rev, "mcl/sensor.py")
-    from mcl.sensor import beam_loglik_range_table
+    old = _baseline.module_at(rev, "mcl/sensors/beam.py", "mcl/sensor.py")
+    from mcl.sensors.beam import beam_loglik_range_table
 
     t = model.range_table
     z_bins = model.table.z_bins(scan.ranges_m[model.beam_idx])

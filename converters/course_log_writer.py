@@ -26,7 +26,8 @@ import numpy as np
 
 from converters.atomic import atomic_path
 from converters.course_log import LaserRecord, OdometryRecord, Record
-from mcl.simulate import SimulatedLog, compose
+from mcl.geometry import compose
+from mcl.sim.simulate import SimulatedLog
 
 _CM_PER_M = 100.0
 

@@ -41,7 +41,7 @@ import numpy as np
 
 from converters.atomic import atomic_path
 from converters.errors import InputError
-from mcl.landmarks import LandmarkMap
+from mcl.landmarks.map import LandmarkMap
 from mcl.types import OccupancyGrid
 
 MAGIC = "mcl-landmark-map"

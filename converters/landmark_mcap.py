@@ -41,7 +41,7 @@ from converters.atomic import atomic_path
 from converters.errors import InputError
 from converters.mcap_reader import interpolate_poses
 from converters.mcap_writer import BASE_FRAME, MAP_FRAME, MAP_TOPIC, ODOM_FRAME, encode_map
-from mcl.landmarks import LandmarkMap, LandmarkSequence
+from mcl.landmarks.map import LandmarkMap, LandmarkSequence
 from mcl.types import F64, OccupancyGrid
 
 LANDMARK_TOPIC = "/landmarks"

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mcl.resample import normalized_weights
+from mcl.resampling.weights import normalized_weights
 from mcl.types import F64
 
 __all__ = ["Particles"]

@@ -1,4 +1,4 @@
-"""On-disk cache of range tables (``mcl.raycast.RangeTable``), keyed by map content and parameters.
+"""On-disk cache of range tables (``mcl.raycast.table.RangeTable``), keyed by map and parameters.
 
 Layout: ``<cache_dir>/range_table-<key>/`` holding ``cell_index.npy``, ``ranges_cm.npy`` and
 ``meta.json`` (parameters, shapes, CRC-32 of each array). An entry is written into a temporary
@@ -20,7 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from mcl.raycast import RangeTable, build_range_table, prepare_ray_map
+from mcl.raycast.ray_map import prepare_ray_map
+from mcl.raycast.table import RangeTable, build_range_table
 from mcl.types import OccupancyGrid
 
 __all__ = [

@@ -2,12 +2,12 @@
 
 - With ``--truth TRUTH.tum`` (e.g. from ``mcl simulate``): position and heading error over
   time, convergence, ATE RMSE after convergence, success and kidnap recovery
-  (``mcl.metrics.truth_metrics``). The kidnap time comes from ``--kidnap-at`` or else from
+  (``mcl.evaluation.truth.truth_metrics``). The kidnap time comes from ``--kidnap-at`` or else from
   the truth file's ``# kidnap_at_s:`` comment, which ``mcl simulate --kidnap-at`` writes.
 - With ``--log LOG``: the scan agreement of the estimate on every scan of the log (the
   filter's own truth-free signal, same tolerance and obstacle threshold as the run's config)
   and the estimate's jumps against odometry, judged as ``mcl run`` judges a run, with its
-  constants (``pipeline.run.LOCALIZED_*``): median agreement over the last 80% of the scans
+  constants (``pipeline.summary.LOCALIZED_*``): median agreement over the last 80% of the scans
   >= 0.85 and no jump > 0.5 m there (a TUM file does not say when the filter converged), and
   relocalization after a kidnap time.
 """
@@ -23,7 +23,8 @@ from typing import Any
 import numpy as np
 
 from converters.errors import InputError
-from mcl.metrics import AgreementMetrics, TruthMetrics
+from mcl.evaluation.agreement import AgreementMetrics
+from mcl.evaluation.truth import TruthMetrics
 from mcl.types import F64
 
 KIDNAP_COMMENT = "kidnap_at_s"
@@ -73,7 +74,7 @@ def evaluate_truth(
     share: float = 0.9,
 ) -> TruthEvaluation:
     """Return the truth metrics of the TUM ``estimate`` against the TUM ``truth``."""
-    from mcl.metrics import truth_metrics
+    from mcl.evaluation.truth import truth_metrics
     from pipeline.trajectory import read_tum_comments
 
     est_t, est_pose = _read_estimate(estimate)
@@ -113,14 +114,15 @@ def evaluate_log(
     odom_topic: str = "/odom",
 ) -> LogEvaluation:
     """Return the truth-free metrics of the TUM ``estimate`` on ``log`` (name, log or MCAP)."""
-    from mcl.metrics import agreement_metrics, interpolate_poses, path_signals
-    from mcl.raycast import prepare_ray_map
+    from mcl.evaluation.agreement import agreement_metrics, path_signals
+    from mcl.evaluation.interpolate import interpolate_poses
+    from mcl.raycast.ray_map import prepare_ray_map
     from pipeline.config import load_config
-    from pipeline.run import (
+    from pipeline.inputs import load_input
+    from pipeline.summary import (
         LOCALIZED_LAST_FRACTION,
         LOCALIZED_MAX_JUMP_M,
         LOCALIZED_MIN_AGREEMENT,
-        load_input,
     )
 
     est_t, est_pose = _read_estimate(estimate)

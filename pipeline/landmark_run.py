@@ -24,15 +24,11 @@ import numpy as np
 
 from converters.atomic import atomic_path
 from converters.errors import InputError
-from mcl.estimate import Estimate
-from mcl.landmarks import (
-    LandmarkConfig,
-    LandmarkFilter,
-    LandmarkMap,
-    LandmarkRunResult,
-    LandmarkSequence,
-)
-from pipeline.run import Progress
+from mcl.estimation.estimate import Estimate
+from mcl.landmarks.filter import LandmarkConfig, LandmarkFilter, LandmarkRunResult
+from mcl.landmarks.map import LandmarkMap, LandmarkSequence
+from pipeline.progress import Progress
+from pipeline.run import DEFAULT_MAX_RECORDED_PARTICLES, default_recording_path
 
 LOCALIZED_MIN_AGREEMENT = 0.8
 LOCALIZED_LAST_FRACTION = 0.8
@@ -55,7 +51,7 @@ class LandmarkRunOptions:
     seed: int = 0
     trajectory: Path | None = None
     summary_json: Path | None = None
-    max_recorded_particles: int = 2000
+    max_recorded_particles: int = DEFAULT_MAX_RECORDED_PARTICLES
     initial_pose: tuple[float, float, float] | None = None
     steps: tuple[int, int | None] | None = None
     config: LandmarkConfig | None = None
@@ -209,17 +205,12 @@ def _summary(
     )  # fmt: skip
 
 
-def default_recording_path(name: str) -> Path:
-    """Return ``runs/<name>.rrd`` under the current working directory."""
-    return Path.cwd() / "runs" / f"{name}.rrd"
-
-
 def run_landmarks(options: LandmarkRunOptions, progress: Progress | None = None) -> LandmarkOutcome:
     """Run landmark MCL on ``options.input`` and write the requested outputs."""
     from converters.landmark_map import read_landmark_map
     from converters.landmark_mcap import read_landmark_mcap
-    from mcl.landmarks import run_landmark_filter
-    from pipeline.run import input_stem
+    from mcl.landmarks.filter import run_landmark_filter
+    from pipeline.inputs import input_stem
     from recordings.particles import ParticleHistory
 
     wall = time.perf_counter()
@@ -320,38 +311,3 @@ def _results(s: LandmarkSummary) -> dict[str, Any]:
         out["RMS position error, second half (m)"] = s.position_error_rms_m
         out["mean heading error, second half (rad)"] = s.heading_error_mean_rad
     return out
-
-
-def run_from_cli(
-    spec: str,
-    *,
-    map_path: Path | None,
-    config: Path | None,
-    output: Path | None,
-    particles: int | None,
-    seed: int,
-    trajectory: Path | None,
-    summary_json: Path | None,
-    record: bool,
-    max_recorded_particles: int,
-    initial_pose: str | None,
-    progress: bool,
-) -> bool:
-    """Run ``mcl run`` on a landmark MCAP: print the summary line, return ``localized``."""
-    import typer
-
-    from pipeline.run import console_progress, parse_pose
-
-    if config is not None:
-        raise InputError("--config", "laser filter settings do not apply to a landmark MCAP "
-                         "(see mcl run-landmarks --help)")  # fmt: skip
-    options = LandmarkRunOptions(
-        input=Path(spec), map_path=map_path, output=output, record=record, particles=particles,
-        seed=seed, trajectory=trajectory, summary_json=summary_json,
-        max_recorded_particles=max_recorded_particles,
-        initial_pose=parse_pose(initial_pose) if initial_pose is not None else None,
-    )  # fmt: skip
-    with console_progress(progress) as report:
-        outcome = run_landmarks(options, report)
-    typer.echo(outcome.summary.line())
-    return outcome.summary.localized

@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mcl.filter import AgreementMap
+from mcl.geometry import laser_poses
 from mcl.raycast import make_caster
 from mcl.sensor import end_point_distances, end_point_near_mask
 from mcl.types import F32, F64, OccupancyGrid, ScanSequence
@@ -56,17 +57,6 @@ class BeamClasses:
         with np.errstate(invalid="ignore", divide="ignore"):
             out: F64 = np.where(n > 0, hits / np.maximum(n, 1), np.nan)
         return out
-
-
-def laser_poses(pose: F64, offset: F64) -> F64:
-    """Return float64 (S, 3) laser poses of robot poses (S, 3) with per-scan offsets (S, 3)."""
-    c = np.cos(pose[:, 2])
-    s = np.sin(pose[:, 2])
-    out = np.empty_like(pose, dtype=np.float64)
-    out[:, 0] = pose[:, 0] + c * offset[:, 0] - s * offset[:, 1]
-    out[:, 1] = pose[:, 1] + s * offset[:, 0] + c * offset[:, 1]
-    out[:, 2] = pose[:, 2] + offset[:, 2]
-    return out
 
 
 def classify_beams(

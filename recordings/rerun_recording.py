@@ -41,6 +41,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from converters.atomic import atomic_path
+from mcl.geometry import compose, inverse
 from mcl.localize import RunResult
 from mcl.types import F32, F64, OccupancyGrid, ScanSequence
 from recordings.beams import CLASS_NAMES, HIT, MAX, SHORT, UNEXPLAINED, BeamClasses
@@ -207,26 +208,6 @@ def covariance_ellipses(pose: F64, cov: F64, n_sigma: float = 2.0, n_points: int
     return out
 
 
-def compose(a: F64, b: F64) -> F64:
-    """Return planar poses ``a (+) b`` for (N, 3) arrays (b expressed in a's frame)."""
-    c, s = np.cos(a[:, 2]), np.sin(a[:, 2])
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    out[:, 0] = a[:, 0] + c * b[:, 0] - s * b[:, 1]
-    out[:, 1] = a[:, 1] + s * b[:, 0] + c * b[:, 1]
-    out[:, 2] = (a[:, 2] + b[:, 2] + math.pi) % (2.0 * math.pi) - math.pi
-    return out
-
-
-def inverse(a: F64) -> F64:
-    """Return the inverse planar poses of (N, 3) poses."""
-    c, s = np.cos(a[:, 2]), np.sin(a[:, 2])
-    out = np.empty_like(a)
-    out[:, 0] = -c * a[:, 0] - s * a[:, 1]
-    out[:, 1] = s * a[:, 0] - c * a[:, 1]
-    out[:, 2] = -a[:, 2]
-    return out
-
-
 def dead_reckoning(odom: F64, pose: F64, converged: NDArray[np.bool_]) -> tuple[int, F64]:
     """Return (first converged index or -1, odometry poses (S, 3) moved onto the estimate there).
 
@@ -313,7 +294,9 @@ def make_blueprint(grid: OccupancyGrid) -> Any:
                 rrb.TimeSeriesView(
                     name="Injected particles, challenger poses, kept hypotheses",
                     contents=[
-                        "/metrics/injected", "/metrics/challenger", "/metrics/kept_hypotheses"
+                        "/metrics/injected",
+                        "/metrics/challenger",
+                        "/metrics/kept_hypotheses",
                     ],
                 ),
                 rrb.TimeSeriesView(name="Compute per step (ms)", origin="/metrics/compute_ms"),
@@ -473,9 +456,7 @@ def _log_all(
             rec.send_columns(
                 "world/challenger",
                 indexes=times,
-                columns=rr.Points2D.columns(positions=particles.challenger_xy).partition(
-                    c_lengths
-                ),
+                columns=rr.Points2D.columns(positions=particles.challenger_xy).partition(c_lengths),
             )
 
     if s:

@@ -98,7 +98,7 @@ def test_format_time_keeps_every_nanosecond() -> None:
 def test_simulation_records_interleave_in_time_order() -> None:
     from converters.bundled import bundled_map_path
     from converters.maps import read_map
-    from mcl.simulate import SimulationParams, simulate
+    from mcl.sim.simulate import SimulationParams, simulate
 
     sim = simulate(
         read_map(bundled_map_path()), SimulationParams(duration_s=5.0), np.random.default_rng(0)

@@ -20,8 +20,8 @@ from converters.landmark_map import (
     read_landmark_map,
     write_landmark_map,
 )
-from mcl.landmark_sim import LandmarkScenarioParams, simulate_landmarks
-from mcl.landmarks import LandmarkMap, LandmarkSequence
+from mcl.landmarks.map import LandmarkMap, LandmarkSequence
+from mcl.sim.landmarks import LandmarkScenarioParams, simulate_landmarks
 from mcl.types import OccupancyGrid
 
 

@@ -16,8 +16,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mcl.raycast import RangeTable, build_range_table, prepare_ray_map
-from mcl.sensor import ScanGeometry
+from mcl.raycast.ray_map import prepare_ray_map
+from mcl.raycast.table import RangeTable, build_range_table
+from mcl.sensors.scan_geometry import ScanGeometry
 from mcl.types import OccupancyGrid, ScanSequence
 
 # Synthetic room ------------------------------------------------------------------------------

@@ -37,6 +37,32 @@ def test_mcl_imports_no_io_or_app_layers() -> None:
         timeout=120, check=True,
     ).stdout  # fmt: skip
     modules = json.loads(out.strip().splitlines()[-1])
-    assert {"mcl.localize", "mcl.hypotheses", "mcl.calibrate", "mcl.simulate"} <= set(modules)
+    assert {"mcl.localize", "mcl.filter", "mcl.run", "mcl.resampling.hypotheses"} <= set(modules)
     bad = sorted(m for m in modules if m.split(".")[0] in FORBIDDEN)
     assert not bad, f"mcl imports {bad}"
+
+
+def test_import_mcl_pulls_in_no_recording_or_container_library() -> None:
+    """The public API (``import mcl``) imports neither Rerun nor MCAP."""
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(REPO), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+    script = "import json, sys, mcl; print(json.dumps(sorted(sys.modules)))"
+    out = subprocess.run(
+        [sys.executable, "-c", script], cwd=REPO, env=env, capture_output=True, text=True,
+        timeout=120, check=True,
+    ).stdout  # fmt: skip
+    modules = json.loads(out.strip().splitlines()[-1])
+    assert not [m for m in modules if m.split(".")[0] in ("rerun", "mcap", "mcap_ros2")]
+
+
+def test_the_parts_do_not_import_the_filter() -> None:
+    """Imports point one way: motion, sensors, raycast, resampling, estimation, diagnostics and
+    recovery never import mcl.filter (checked on their source, so a lazy import counts too)."""
+    parts = ("motion", "sensors", "raycast", "resampling", "estimation", "diagnostics", "recovery")
+    bad = []
+    for part in parts:
+        for path in sorted((REPO / "mcl" / part).rglob("*.py")):
+            text = path.read_text(encoding="utf-8")
+            if "from mcl.filter import" in text or "import mcl.filter" in text:
+                bad.append(str(path.relative_to(REPO)))
+    assert not bad, bad

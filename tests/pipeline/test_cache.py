@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 import pipeline.cache as cache
-from mcl.raycast import build_range_table, prepare_ray_map
+from mcl.raycast.ray_map import prepare_ray_map
+from mcl.raycast.table import build_range_table
 from mcl.types import OccupancyGrid
 
 

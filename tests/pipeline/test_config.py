@@ -8,7 +8,8 @@ from pathlib import Path
 import pytest
 
 from converters.errors import InputError
-from mcl.filter import FilterConfig
+from mcl.config import FilterConfig
+from mcl.params import param_doc, param_docs
 from pipeline import config as pc
 
 
@@ -42,9 +43,8 @@ def test_every_parameter_is_in_the_file_with_a_comment() -> None:
     text = pc.render_defaults()
     lines = text.splitlines()
     values = pc.config_to_dict(FilterConfig())
-    for section, fields in values.items():
+    for fields in values.values():
         for name in fields:
-            assert pc.field_doc(section, name), f"[{section}] {name} has no documentation"
             idx = next(
                 i for i, line in enumerate(lines) if line.startswith(f"{name} = ")
             )  # the first occurrence is enough to check that comments precede keys
@@ -53,38 +53,54 @@ def test_every_parameter_is_in_the_file_with_a_comment() -> None:
     assert set(values["filter"]) | (set(values) - {"filter"}) == top
 
 
+def test_every_field_of_every_section_has_a_param_doc() -> None:
+    missing = [
+        f"[{section}] {name}"
+        for section, cls in pc.sections().items()
+        for name, _ in pc._scalar_fields(cls)
+        if param_doc(cls, name) is None
+    ]
+    missing += [
+        f"[{section}] (the section)"
+        for section in pc.sections()
+        if section != pc.TOP_SECTION and param_doc(FilterConfig, section) is None
+    ]
+    assert missing == [], "fields without mcl.params.param(...): " + ", ".join(missing)
+
+
 def test_units_are_stated() -> None:
-    for (section, name), text in pc.FIELD_DOCS.items():
-        if name.endswith("_m"):
-            assert "(m" in text or "m)" in text or "m;" in text, (section, name, text)
-        if name.endswith("_rad"):
-            assert "rad" in text, (section, name, text)
+    for section, cls in pc.sections().items():
+        for name, doc in param_docs(cls).items():
+            if name.endswith("_m"):
+                assert "m" in doc.unit, (section, name, doc)
+            if name.endswith("_rad"):
+                assert "rad" in doc.unit, (section, name, doc)
 
 
-def test_docstring_fallback(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(pc, "FIELD_DOCS", {})
-    assert pc.field_doc("beam", "sigma_hit_m").startswith("Standard deviation of the hit Gauss")
-    assert pc.field_doc("beam", "z_short") == pc.field_doc("beam", "z_hit")  # "``a``, ``b``: .."
+def test_comments_are_the_param_docs() -> None:
+    text = pc.render_defaults()
+    for section, cls in pc.sections().items():
+        block = text.split(f"\n[{section}]\n", 1)[1].split("\n[", 1)[0]
+        for name, doc in param_docs(cls).items():
+            if name not in dict(pc._scalar_fields(cls)):
+                continue
+            comment = pc.field_doc(section, name)
+            assert comment.startswith(doc.text()), (section, name)
+            words = " ".join(
+                line[2:] for line in block.split(f"\n{name} = ", 1)[0].splitlines()[-8:]
+            )
+            assert doc.doc.split()[-1] in words, (section, name)
 
 
-def test_docstring_entry_forms() -> None:
-    class Demo:
-        """Demo.
+def test_string_choices_come_from_the_registries() -> None:
+    from mcl.config import SENSOR_MODELS
+    from mcl.raycast.registry import CASTER_NAMES
+    from mcl.resampling.resamplers import RESAMPLERS
 
-        - ``a``: first, continued
-          on the next line.
-        - ``b``, ``c`` (None: off): shared.
-        - ``d`` / ``e``: slashed.
-        """
-
-    got = pc._docstring_entries(Demo)
-    assert got == {
-        "a": "First, continued on the next line.",
-        "b": "Shared.",
-        "c": "Shared.",
-        "d": "Slashed.",
-        "e": "Slashed.",
-    }
+    got = pc.choices()
+    assert got[("filter", "ray_caster")] == tuple(CASTER_NAMES)
+    assert got[("filter", "resampler")] == tuple(RESAMPLERS)
+    assert got[("filter", "sensor_model")] == tuple(SENSOR_MODELS)
 
 
 def test_partial_file_keeps_other_defaults(tmp_path: Path) -> None:
@@ -99,12 +115,16 @@ def test_partial_file_keeps_other_defaults(tmp_path: Path) -> None:
     assert cfg.motion == FilterConfig().motion
 
 
-def test_false_turns_an_optional_setting_off(tmp_path: Path) -> None:
-    cfg = pc.load_config(write(tmp_path, "[filter]\nresample_ess_fraction = false\n"))
-    assert cfg.resample_ess_fraction is None
+@pytest.mark.parametrize("key", ["resample_ess_fraction", "adaptive_tempering_ess_ratio"])
+def test_false_turns_an_optional_setting_off(tmp_path: Path, key: str) -> None:
+    cfg = pc.load_config(write(tmp_path, f"[filter]\n{key} = false\n"))
+    assert getattr(cfg, key) is None
     text = pc.render_config(cfg)
-    assert "resample_ess_fraction = false" in text
+    assert f"{key} = false" in text
     assert pc.parse_config(pc.tomllib.loads(text)) == cfg
+    assert "false" in pc.field_doc("filter", key)  # the comment says how to turn it off
+    with pytest.raises(InputError, match=f"{key}: expected float or false"):
+        pc.load_config(write(tmp_path, f"[filter]\n{key} = true\n"))
 
 
 def test_non_default_config_round_trips() -> None:

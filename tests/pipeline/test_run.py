@@ -18,14 +18,9 @@ from converters.bundled import bundled_map_path
 from converters.convert import convert_log
 from converters.errors import InputError
 from converters.mcap_reader import read_mcap
-from mcl.localize import RunResult
 from pipeline import run as pr
-from pipeline.results_mcap import (
-    encode_pose_array,
-    encode_pose_with_covariance_stamped,
-    msgdef_text,
-    planar_covariance_6x6,
-)
+from pipeline.cli.parsing import parse_estimate
+from pipeline.summary import localization_verdict
 from pipeline.trajectory import read_tum, tum_lines
 from tests.recordings._data import fast_config, small_course_log
 
@@ -87,7 +82,7 @@ def test_summary_json(outcome: pr.RunOutcome) -> None:
     assert data["n_scans"] == len(outcome.result.t_ns)
     assert data["n_particles"] == 2000 and data["seed"] == 3
     assert isinstance(data["localized"], bool) and isinstance(data["converged"], bool)
-    assert data["localized"] == pr.localization_verdict(outcome.result)["localized"]
+    assert data["localized"] == localization_verdict(outcome.result)["localized"]
     assert set(data["seconds"]) == {
         "load", "prepare", "filter_setup", "filter", "step_hooks", "recording", "outputs", "wall"
     }  # fmt: skip
@@ -119,10 +114,10 @@ def test_smoothed_estimate_is_the_default_and_online_is_kept(
         assert outcome.summary["online"][key] == online.summary[key]
     assert outcome.summary["online"]["final_pose"] == [float(v) for v in res.online_pose[-1]]
     # The smoothed verdict is judged on the smoothed path: its own agreement and jumps.
-    jumps = pr.localization_verdict(res)["n_jumps"]
+    jumps = localization_verdict(res)["n_jumps"]
     assert outcome.summary["n_jumps"] == jumps
     with pytest.raises(InputError, match="--estimate"):
-        pr.parse_estimate("best")
+        parse_estimate("best")
     with pytest.raises(ValueError, match="estimate"):
         pr.RunOptions(estimate="best")
 
@@ -199,22 +194,6 @@ def test_course_log_and_its_mcap_give_the_same_run(
     assert again.outputs == {}
 
 
-def test_mcap_without_map_needs_map_option(small_log: Path, tmp_path: Path) -> None:
-    mcap = tmp_path / "nomap.mcap"
-    convert_log(small_log, None, mcap)
-    with pytest.raises(InputError, match="no /map; give one with --map"):
-        pr.load_input(str(mcap), None, tmp_path)
-    loaded = pr.load_input(str(mcap), bundled_map_path(), tmp_path)
-    assert loaded.grid.shape == (800, 800)
-    with pytest.raises(InputError, match="no such map file"):
-        pr.load_input(str(mcap), tmp_path / "missing.dat", tmp_path)
-
-
-def test_unknown_input(tmp_path: Path) -> None:
-    with pytest.raises(InputError, match="no such file or bundled log"):
-        pr.load_input("robotdata9", None, tmp_path)
-
-
 def test_tracking_mode_and_scan_slice(small_log: Path) -> None:
     start = (41.0, 40.0, 0.5)
     got = pr.run(
@@ -247,109 +226,3 @@ def test_prepare_builds_a_table_only_for_the_table_caster(
     assert kw["n_angles"] == 360
     assert kw["max_range_m"] == pytest.approx(min(scans.range_max_m, 655.0))
     assert kw["occupied_threshold"] == cfg.occupied_threshold
-
-
-def fake_result(
-    agreement: list[float], converged: list[bool], jumps: list[float] | None = None
-) -> RunResult:
-    s = len(agreement)
-    z = np.zeros(s)
-    j = np.zeros(s) if jumps is None else np.array(jumps, dtype=np.float64)
-    f = np.zeros(s, dtype=bool)
-    return RunResult(
-        t_ns=np.arange(s, dtype=np.int64), pose=np.zeros((s, 3)), cov=np.zeros((s, 3, 3)),
-        converged=np.array(converged), updated=f, resampled=f, zero_likelihood=f, ess=z,
-        n_particles=np.zeros(s, dtype=np.int64), spread_m=z, scan_agreement=np.array(agreement),
-        odometry_jump_m=j, cluster_weight=z, compute_ms=z, seed=0, filter_seconds=0.0,
-    )  # fmt: skip
-
-
-def test_localization_verdict() -> None:
-    good = [0.0, 0.1] + [0.9] * 8  # the first 20% do not count
-    v = pr.localization_verdict(fake_result(good, [False] + [True] * 9))
-    assert v["localized"] and v["converged"] and v["scan_agreement_median_last80"] == 0.9
-    v = pr.localization_verdict(fake_result(good, [True] * 9 + [False]))
-    assert not v["localized"] and not v["converged"]
-    low = [0.9] * 2 + [0.8] * 5 + [0.95] * 3
-    assert not pr.localization_verdict(fake_result(low, [True] * 10))["localized"]
-    nan = [math.nan] * 2 + [0.9] * 4 + [math.nan] * 4
-    assert pr.localization_verdict(fake_result(nan, [True] * 10))["localized"]
-
-
-def test_localization_verdict_counts_jumps_over_the_judged_stretch() -> None:
-    """Jumps count over the last 80% (or from an earlier final convergence), not only after
-    the final convergence: flipping between basins until the last scans is not localized."""
-    n = 20
-    start = math.floor((1.0 - pr.LOCALIZED_LAST_FRACTION) * n)  # the tail's first scan
-    good = [0.9] * n
-    late = [False] * (n - 2) + [True] * 2  # converged only over the last two scans
-    jump_mid = [0.0] * n
-    jump_mid[n // 2] = 3.0
-    v = pr.localization_verdict(fake_result(good, late, jump_mid))
-    assert not v["localized"] and v["n_jumps"] == 1 and v["max_jump_m"] == 3.0
-    assert v["jumps_judged_from_index"] == start
-    # A jump in the first 20% while still searching does not count...
-    early = [0.0] * n
-    early[start - 1] = 4.0
-    searching = [False] * start + [True] * (n - start)
-    v = pr.localization_verdict(fake_result(good, searching, early))
-    assert v["localized"] and v["n_jumps"] == 0
-    # ...but one after an earlier final convergence does.
-    v = pr.localization_verdict(fake_result(good, [True] * n, early))
-    assert not v["localized"] and v["jumps_judged_from_index"] == 1 and v["n_jumps"] == 1
-    # Jumps up to 0.5 m are odometry noise, not a lost estimate.
-    small = [0.0] * n
-    small[n // 2] = 0.5
-    assert pr.localization_verdict(fake_result(good, [True] * n, small))["localized"]
-
-
-@pytest.mark.parametrize(
-    ("text", "expected"),
-    [("10", (0, 10)), ("5:20", (5, 20)), (":20", (0, 20)), ("7:", (7, None))],
-)
-def test_parse_scan_range(text: str, expected: tuple[int, int | None]) -> None:
-    assert pr.parse_scan_range(text) == expected
-
-
-def test_parse_pose() -> None:
-    assert pr.parse_pose("1,2.5,-0.5") == (1.0, 2.5, -0.5)
-    for bad in ("1,2", "a,b,c", "1,2,nan", "1,2,3,4"):
-        with pytest.raises(InputError, match="--initial-pose"):
-            pr.parse_pose(bad)
-    with pytest.raises(InputError, match="--scans"):
-        pr.parse_scan_range("a:b")
-
-
-def test_encoders_match_mcap_ros2() -> None:
-    from mcap_ros2._dynamic import generate_dynamic
-
-    for name, data, check in [
-        (
-            "geometry_msgs/msg/PoseWithCovarianceStamped",
-            encode_pose_with_covariance_stamped(
-                5_000_000_123, "map", (1.0, -2.0, 0.3), np.arange(9.0).reshape(3, 3)
-            ),
-            lambda m: (m.pose.pose.position.y, m.pose.covariance[35], m.header.stamp.nanosec),
-        ),
-        (
-            "geometry_msgs/msg/PoseArray",
-            encode_pose_array(7, "map", np.array([1.0, 2.0]), np.array([3.0, 4.0]), np.zeros(2)),
-            lambda m: (len(m.poses), m.poses[1].position.y, m.poses[1].orientation.w),
-        ),
-        (
-            "geometry_msgs/msg/PoseArray",
-            encode_pose_array(7, "map", np.zeros(0), np.zeros(0), np.zeros(0)),
-            lambda m: (len(m.poses), m.header.frame_id),
-        ),
-    ]:
-        decoders = generate_dynamic(name, msgdef_text(name))  # type: ignore[no-untyped-call]
-        msg = decoders[name](data)
-        got = check(msg)
-        if name.endswith("Stamped"):
-            assert got == (-2.0, 8.0, 123)
-        elif got[0] == 2:
-            assert got == (2, 4.0, 1.0)
-        else:
-            assert got == (0, "map")
-    cov = planar_covariance_6x6(np.arange(9.0).reshape(3, 3)).reshape(6, 6)
-    assert cov[0, 5] == 2.0 and cov[5, 0] == 6.0 and cov[2, 2] == 0.0

@@ -1,0 +1,1 @@
+"""Pose estimates from a weighted particle set."""

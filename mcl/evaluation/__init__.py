@@ -1,0 +1,1 @@
+"""Accuracy of a localization run: against ground truth, and without it."""

@@ -1,0 +1,1 @@
+"""Offline estimates of a whole run: the genealogy's ancestral paths, their refinement."""

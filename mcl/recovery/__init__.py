@@ -1,0 +1,1 @@
+"""Recovery from localization failures: augmented MCL and its challenger cloud."""

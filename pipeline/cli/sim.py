@@ -1,0 +1,257 @@
+"""CLI commands: simulate, kidnap, evaluate."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from pipeline.cli.common import ProgressOption, guard
+from pipeline.cli.defaults import FieldDefault
+
+__all__ = ["evaluate_cmd", "kidnap_cmd", "register", "simulate_cmd"]
+
+_SIM = "mcl.sim.simulate:SimulationParams"
+_EVALUATE = "pipeline.evaluate:evaluate_truth"
+
+
+def simulate_cmd(
+    *,
+    output: Annotated[
+        Path, typer.Option("-o", "--output", help="Course log to write (.log, or .log.gz).")
+    ],
+    map_path: Annotated[
+        Path | None,
+        typer.Option("--map", help="Map (bee-map .dat[.gz] or ROS map.yaml; default Wean)."),
+    ] = None,
+    seed: Annotated[int, typer.Option("--seed", help="Random seed (fixes the log).")] = 0,
+    truth: Annotated[
+        Path | None,
+        typer.Option("--truth", help="Ground truth TUM (default: <output stem>.tum)."),
+    ] = None,
+    duration: Annotated[
+        float,
+        typer.Option(
+            "--duration",
+            help="Log length (s).",
+            min=1.0,
+            default_factory=FieldDefault(f"{_SIM}.duration_s"),
+        ),
+    ],
+    kidnap_at: Annotated[
+        float | None,
+        typer.Option("--kidnap-at", help="Teleport the robot at this time (s), odometry unaware."),
+    ] = None,
+    dynamic_obstacles: Annotated[
+        bool,
+        typer.Option("--dynamic-obstacles", help="Person-sized blobs walking the route."),
+    ] = False,
+    noise_sigma_m: Annotated[
+        float,
+        typer.Option(
+            "--noise-sigma-m",
+            help="Laser hit noise std (m).",
+            default_factory=FieldDefault(f"{_SIM}.laser.sigma_hit_m"),
+        ),
+    ],
+    short_prob: Annotated[
+        float,
+        typer.Option(
+            "--short-prob",
+            help="Probability of a short reading per beam.",
+            default_factory=FieldDefault(f"{_SIM}.laser.p_short"),
+        ),
+    ],
+    max_prob: Annotated[
+        float,
+        typer.Option(
+            "--max-prob",
+            help="Probability of a max-range failure.",
+            default_factory=FieldDefault(f"{_SIM}.laser.p_max"),
+        ),
+    ],
+    rand_prob: Annotated[
+        float,
+        typer.Option(
+            "--rand-prob",
+            help="Probability of a uniform random reading.",
+            default_factory=FieldDefault(f"{_SIM}.laser.p_rand"),
+        ),
+    ],
+    people_per_100m: Annotated[
+        float,
+        typer.Option(
+            "--people-per-100m",
+            help="With --dynamic-obstacles: people density.",
+            default_factory=FieldDefault(f"{_SIM}.obstacles.people_per_100m"),
+        ),
+    ],
+    odometry_noise: Annotated[
+        float,
+        typer.Option(
+            "--odometry-noise",
+            help="Factor on every odometry noise and drift std (1 = the defaults).",
+        ),
+    ] = 1.0,
+    clearance_m: Annotated[
+        float,
+        typer.Option(
+            "--clearance-m",
+            help="Route clearance from walls (m).",
+            default_factory=FieldDefault(f"{_SIM}.route.clearance_m"),
+        ),
+    ],
+    progress: ProgressOption = True,
+) -> None:
+    """Simulate a robot in the map: a course log (odometry + laser) and its ground truth.
+
+    The robot drives planned routes through free space (0.2-0.5 m/s) with drifting
+    odometry in an offset odometry frame and beam-model laser noise; the truth TUM holds
+    one map-frame pose per scan, in the frame of `mcl run --trajectory`.
+    """
+
+    def go() -> None:
+        from pipeline.progress import console_progress
+        from pipeline.simulate import simulate_log, simulation_params
+
+        params = simulation_params(
+            duration_s=duration, kidnap_at_s=kidnap_at, dynamic=dynamic_obstacles,
+            sigma_m=noise_sigma_m, p_short=short_prob, p_max=max_prob, p_rand=rand_prob,
+            people_per_100m=people_per_100m, odometry_noise=odometry_noise,
+            clearance_m=clearance_m,
+        )  # fmt: skip
+        with console_progress(progress) as report:
+            outcome = simulate_log(
+                params, seed, output, map_path=map_path, truth=truth, progress=report
+            )
+        typer.echo(outcome.line())
+
+    guard(go)
+
+
+def kidnap_cmd(
+    log: Annotated[str, typer.Argument(help="Course log (.log/.log.gz) or bundled log name.")],
+    remove: Annotated[
+        str,
+        typer.Option("--remove", metavar="T0:T1", help="Remove records with T0 <= t < T1 (s)."),
+    ],
+    output: Annotated[Path, typer.Option("-o", "--output", help="Course log to write.")],
+    odometry_unaware: Annotated[
+        bool,
+        typer.Option(
+            "--odometry-unaware",
+            help="Also move the odometry after the gap so that it does not jump.",
+        ),
+    ] = False,
+) -> None:
+    """Kidnap the robot of a course log: remove the records in an interval (it jumps)."""
+
+    def go() -> None:
+        from converters.bundled import resolve_log
+        from converters.kidnap import kidnap_log, parse_interval
+
+        t0, t1 = parse_interval(remove)
+        report = kidnap_log(resolve_log(log), output, t0, t1, odometry_unaware=odometry_unaware)
+        typer.echo(report.summary())
+
+    guard(go)
+
+
+def evaluate_cmd(
+    *,
+    estimate: Annotated[Path, typer.Argument(help="Estimated trajectory (TUM).")],
+    truth: Annotated[
+        Path | None, typer.Option("--truth", help="Ground truth trajectory (TUM).")
+    ] = None,
+    log: Annotated[
+        str | None,
+        typer.Option("--log", help="Without truth: the log (name, course log or MCAP)."),
+    ] = None,
+    map_path: Annotated[
+        Path | None, typer.Option("--map", help="With --log: the map (default as mcl run).")
+    ] = None,
+    config: Annotated[
+        Path | None,
+        typer.Option("--config", help="With --log: config for the agreement tolerance."),
+    ] = None,
+    kidnap_at: Annotated[
+        float | None,
+        typer.Option(
+            "--kidnap-at",
+            help="Kidnap time (s, the TUM clock); default: the truth file's comment.",
+        ),
+    ] = None,
+    pos_tol_m: Annotated[
+        float,
+        typer.Option(
+            "--pos-tol-m",
+            help="Position tolerance (m).",
+            default_factory=FieldDefault(f"{_EVALUATE}(pos_tol_m)"),
+        ),
+    ],
+    heading_tol_deg: Annotated[
+        float,
+        typer.Option(
+            "--heading-tol-deg",
+            help="Heading tolerance (deg).",
+            default_factory=FieldDefault(f"{_EVALUATE}(heading_tol_deg)"),
+        ),
+    ],
+    share: Annotated[
+        float,
+        typer.Option(
+            "--share",
+            help="Share of later poses within tolerance.",
+            default_factory=FieldDefault(f"{_EVALUATE}(share)"),
+        ),
+    ],
+    as_json: Annotated[bool, typer.Option("--json", help="Print JSON instead.")] = False,
+    require_success: Annotated[
+        bool,
+        typer.Option(
+            "--require-success",
+            help="Exit 3 unless the run succeeded (--truth) or localized (--log).",
+        ),
+    ] = False,
+) -> None:
+    """Score a trajectory: against truth (errors, convergence, ATE, recovery) or on its log.
+
+    Exit status: 0 done, 1 bad input, 3 not successful (with --require-success).
+    """
+
+    def go() -> bool:
+        from converters.errors import InputError
+        from pipeline import evaluate as ev
+
+        if (truth is None) == (log is None):
+            raise InputError("mcl evaluate", "give exactly one of --truth and --log")
+        if kidnap_at is not None and not math.isfinite(kidnap_at):
+            raise InputError("--kidnap-at", "must be finite")
+        if truth is not None:
+            t = ev.evaluate_truth(
+                estimate, truth, kidnap_at_s=kidnap_at, pos_tol_m=pos_tol_m,
+                heading_tol_deg=heading_tol_deg, share=share,
+            )  # fmt: skip
+            typer.echo(json.dumps(ev.truth_json(t)) if as_json else ev.truth_report(t))
+            return t.metrics.success
+        assert log is not None
+        r = ev.evaluate_log(
+            estimate, log, map_path=map_path, config_path=config, kidnap_at_s=kidnap_at
+        )
+        typer.echo(json.dumps(ev.log_json(r)) if as_json else ev.log_report(r))
+        return bool(r.metrics.localized and (r.metrics.relocalized is not False))
+
+    ok = guard(go)
+    if require_success and not ok:
+        typer.echo("error: the run did not succeed", err=True)
+        raise typer.Exit(code=3)
+
+
+def register(app: typer.Typer) -> None:
+    """Add this module's commands to ``app``."""
+    app.command("simulate")(simulate_cmd)
+    app.command("kidnap")(kidnap_cmd)
+    app.command("evaluate")(evaluate_cmd)

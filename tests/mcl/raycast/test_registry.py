@@ -1,0 +1,142 @@
+"""The caster registry: hand-computed ranges on a tiny grid, agreement with exact on Wean."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mcl.raycast.ray_map import prepare_ray_map
+from mcl.raycast.registry import CASTER_NAMES, RAY_CASTERS, PreparedCaster, make_caster
+from mcl.raycast.table import build_range_table
+from mcl.types import OccupancyGrid
+from tests.mcl.raycast._grids import HAND_CASES, HAND_TOL, MAX_R, hand_grid, random_grid
+
+
+def test_registry_names_and_tolerances() -> None:
+    assert set(RAY_CASTERS) == {"exact", "bresenham", "marching", "table"}
+    assert set(HAND_TOL) == set(RAY_CASTERS)
+    for name, caster in RAY_CASTERS.items():
+        assert caster.name == name and callable(caster.cast_many)
+
+
+@pytest.mark.parametrize("name", CASTER_NAMES)
+@pytest.mark.parametrize(("x", "y", "angle", "max_r", "expected"), HAND_CASES)
+def test_hand_ranges(
+    hand_casters: dict[str, PreparedCaster],
+    name: str,
+    x: float,
+    y: float,
+    angle: float,
+    max_r: float,
+    expected: float,
+) -> None:
+    # Split the world angle into a pose heading and a beam offset, as the sensor does.
+    poses = np.array([[x, y, angle - 0.25]])
+    got = hand_casters[name].cast_many(poses, np.array([0.25]), max_r)
+    assert got.shape == (1, 1) and got.dtype == np.float32
+    assert float(got[0, 0]) == pytest.approx(expected, abs=HAND_TOL[name] + 1e-6)
+
+
+def test_inputs_are_not_mutated() -> None:
+    g = hand_grid()
+    before = (g.occupancy.copy(), g.unknown.copy())
+    poses = np.array([[0.25, 0.35, 0.3]])
+    beams = np.array([0.0, 1.0])
+    keep = (poses.copy(), beams.copy())
+    for name in CASTER_NAMES:
+        make_caster(name, g, n_angles=16, table_max_range_m=MAX_R).cast_many(poses, beams, MAX_R)
+    np.testing.assert_array_equal(g.occupancy, before[0])
+    np.testing.assert_array_equal(g.unknown, before[1])
+    np.testing.assert_array_equal(poses, keep[0])
+    np.testing.assert_array_equal(beams, keep[1])
+
+
+WEAN_BOUNDS = {  # name: (min share within 0.1 m, max p99 abs error m)
+    "exact": (1.0, 1e-6),
+    "marching": (0.95, 0.5),
+    "table": (0.82, 3.0),
+    "bresenham": (0.78, 3.0),
+}
+
+
+def test_casters_agree_with_exact_on_wean(wean: OccupancyGrid) -> None:
+    rng = np.random.default_rng(0)
+    free = wean.free_mask(0.35)
+    fx, fy = np.nonzero(free)
+    k = rng.integers(0, fx.size, 600)
+    poses = np.stack([(fx[k] + rng.random(k.size)) * 0.1, (fy[k] + rng.random(k.size)) * 0.1,
+                      rng.uniform(-math.pi, math.pi, k.size)], 1)  # fmt: skip
+    beams = np.deg2rad(np.arange(-90.0, 90.0, 1.0))
+    rm = prepare_ray_map(wean)
+    # Table only over the sampled cells (exact on the full map, fast to build).
+    sub = np.zeros_like(free)
+    sub[fx[k], fy[k]] = True
+    table = build_range_table(rm, sub, 360, 81.91)
+    ref = make_caster("exact", ray_map=rm).cast_many(poses, beams, 81.83)
+    assert ref.shape == (600, 180) and (ref > 0).all() and (ref <= np.float32(81.83)).all()
+    for name in CASTER_NAMES:
+        c = make_caster(name, ray_map=rm, range_table=table)
+        got = c.cast_many(poses, beams, 81.83)
+        err = np.abs(got.astype(np.float64) - ref)
+        share, p99 = float(np.mean(err <= 0.1 + 1e-6)), float(np.quantile(err, 0.99))
+        min_share, max_p99 = WEAN_BOUNDS[name]
+        assert share >= min_share, (name, share)
+        assert p99 <= max_p99, (name, p99)
+    # The table at cell centres and bin angles is the exact caster rounded to centimetres.
+    centres = np.stack([(fx[k] + 0.5) * 0.1, (fy[k] + 0.5) * 0.1, np.zeros(k.size)], 1)
+    bins = np.arange(0, 360, 2) * (2 * math.pi / 360)
+    t = make_caster("table", range_table=table).cast_many(centres, bins, 81.83)
+    e = make_caster("exact", ray_map=rm).cast_many(centres, bins, 81.83)
+    np.testing.assert_allclose(t, e, atol=0.0051)
+
+
+def test_parallel_casters_do_not_depend_on_the_thread_count() -> None:
+    """Every parallel caster gives the same bytes with 1 thread as with all of them."""
+    import numba
+
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs 2 Numba threads")
+    rng = np.random.default_rng(14)
+    occ, res = random_grid(rng)
+    grid = OccupancyGrid(occ.astype(np.float64), np.zeros(occ.shape, dtype=bool), res)
+    nx, ny = occ.shape
+    poses = np.stack([rng.uniform(0, nx * res, 500), rng.uniform(0, ny * res, 500),
+                      rng.uniform(-4, 4, 500)], 1)  # fmt: skip
+    beams = np.deg2rad(np.arange(-90.0, 90.0, 3.0))
+    casters = [make_caster(n, grid, n_angles=60, table_max_range_m=3.0) for n in CASTER_NAMES]
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = [c.cast_many(poses, beams, 3.0) for c in casters]
+        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+        many = [c.cast_many(poses, beams, 3.0) for c in casters]
+    finally:
+        numba.set_num_threads(before)
+    for c, a, b in zip(casters, one, many, strict=True):
+        assert a.tobytes() == b.tobytes(), c.name
+
+
+def test_table_caster_without_a_table_builds_the_same_one() -> None:
+    """make_caster("table") from a grid alone gives the ranges of a prebuilt table's caster."""
+    rng = np.random.default_rng(15)
+    occ, res = random_grid(rng)
+    grid = OccupancyGrid(occ.astype(np.float64), np.zeros(occ.shape, dtype=bool), res)
+    nx, ny = occ.shape
+    poses = np.stack(
+        [rng.uniform(-0.1, 1.1, 400) * nx * res, rng.uniform(-0.1, 1.1, 400) * ny * res,
+         rng.uniform(-4, 4, 400)], 1,
+    )  # fmt: skip
+    beams = np.deg2rad(np.arange(-90.0, 90.0, 3.0))
+    for g in (grid, hand_grid()):
+        built = make_caster("table", g, n_angles=72, table_max_range_m=3.0)
+        table = build_range_table(prepare_ray_map(g, 0.35), g.free_mask(0.35), 72, 3.0)
+        given = make_caster("table", range_table=table)
+        a = built.cast_many(poses, beams, 3.0)
+        b = given.cast_many(poses, beams, 3.0)
+        assert a.tobytes() == b.tobytes()
+        for x, y in zip(built.map_args, given.map_args, strict=True):
+            np.testing.assert_array_equal(x, y)
+    with pytest.raises(ValueError, match="needs a grid"):
+        make_caster("table")

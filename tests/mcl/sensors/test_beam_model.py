@@ -1,0 +1,96 @@
+"""The beam model on a map: zero-noise scoring in the room over every registered ray caster.
+
+The "table" caster goes through the fused range-table kernel, the others through
+``make_caster``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mcl.filter import FilterConfig
+from mcl.geometry import laser_poses
+from mcl.localize import prepare_map
+from mcl.raycast.registry import CASTER_NAMES, make_caster
+from mcl.raycast.table import RangeTable
+from mcl.sensors.beam_model import Admissible, BeamModel
+from mcl.types import OccupancyGrid, Scan
+from tests.mcl.conftest import ROOM_GEOMETRY, ROOM_LASER_OFFSET, ROOM_TRUE_POSE
+from tests.mcl.sensors._room import (
+    check_off_map_and_in_wall_particles_score_the_floor,
+    check_true_pose_scores_best,
+    exact_scan,
+    particles_at,
+)
+
+
+def test_the_room_scan_is_sane(room: OccupancyGrid) -> None:
+    z = exact_scan(room, ROOM_TRUE_POSE, ROOM_GEOMETRY)
+    assert z.shape == (180,) and (z > 0.05).all() and (z < math.hypot(6, 4)).all()
+
+
+@pytest.mark.parametrize("beam_step", [1, 2])
+@pytest.mark.parametrize("caster", CASTER_NAMES)
+def test_true_pose_scores_best(
+    room: OccupancyGrid, room_table: RangeTable, caster: str, beam_step: int
+) -> None:
+    check_true_pose_scores_best(room, room_table, "beam", caster, beam_step)
+
+
+@pytest.mark.parametrize("caster", CASTER_NAMES)
+def test_off_map_and_in_wall_particles_score_the_floor(
+    room: OccupancyGrid, room_table: RangeTable, caster: str
+) -> None:
+    check_off_map_and_in_wall_particles_score_the_floor(room, room_table, "beam", caster)
+
+
+def test_fused_table_kernel_matches_the_table_caster_path(
+    room: OccupancyGrid, room_table: RangeTable
+) -> None:
+    """BeamModel(range_table=...) (fused kernel) ~ BeamModel(caster=table caster) (chunked)."""
+    cfg = FilterConfig()
+    pm = prepare_map(room, cfg, room_table)
+    fused = BeamModel(cfg.beam, ROOM_GEOMETRY, pm.admissible, range_table=room_table)
+    chunked = BeamModel(
+        cfg.beam, ROOM_GEOMETRY, pm.admissible, caster=make_caster("table", range_table=room_table)
+    )
+    rng = np.random.default_rng(0)
+    k = rng.integers(0, pm.free.ix.shape[0], 3000)
+    poses = np.stack(
+        [(pm.free.ix[k] + rng.random(k.size)) * room.resolution_m,
+         (pm.free.iy[k] + rng.random(k.size)) * room.resolution_m,
+         rng.uniform(-math.pi, math.pi, k.size)], axis=1,
+    )  # fmt: skip
+    lp = laser_poses(poses, ROOM_LASER_OFFSET)
+    ix = np.floor(lp[:, 0] / room.resolution_m).astype(int)
+    iy = np.floor(lp[:, 1] / room.resolution_m).astype(int)
+    nx, ny = room.shape
+    inside = (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)
+    keep = np.zeros(len(ix), dtype=bool)
+    # Laser in a tabled cell (the fused kernel scores the floor otherwise).
+    keep[inside] = room_table.cell_index[ix[inside], iy[inside]] >= 0
+    p = particles_at(poses[keep])
+    scan = Scan(exact_scan(room, ROOM_TRUE_POSE, ROOM_GEOMETRY), ROOM_LASER_OFFSET.copy())
+    a = fused.log_likelihood(p, scan)
+    b = chunked.log_likelihood(p, scan)
+    # Same table, same bins; only z* bin rounding at odd centimetres may differ (float32 m).
+    np.testing.assert_allclose(a, b, rtol=0.02, atol=0.5)
+    assert float(np.median(np.abs(a - b))) < 0.1
+
+
+def test_admissible_contains() -> None:
+    """A position is admissible where its cell's mask is 1; off the grid it is not."""
+    mask = np.array([[1, 0], [0, 1]], dtype=np.uint8)
+    adm = Admissible(mask, 0.5, -1.0, 0.0)
+    x = np.array([-0.9, -0.9, -0.4, -0.1, -1.1, 0.1])
+    y = np.array([0.1, 0.6, 0.6, 0.2, 0.1, 0.1])
+    np.testing.assert_array_equal(adm.contains(x, y), [True, False, True, False, False, False])
+
+
+def test_a_beam_model_needs_a_caster_or_a_table() -> None:
+    adm = Admissible(np.ones((2, 2), dtype=np.uint8), 0.5, 0.0, 0.0)
+    with pytest.raises(ValueError, match="caster or a range table"):
+        BeamModel(FilterConfig().beam, ROOM_GEOMETRY, adm)
