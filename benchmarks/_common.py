@@ -23,8 +23,9 @@ if str(REPO) not in sys.path:
 import numba  # noqa: E402
 import numpy as np  # noqa: E402
 
-from mcl.filter import FreeSpace, Particles  # noqa: E402
-from mcl.raycast import RangeTable  # noqa: E402
+from mcl.initialization import FreeSpace  # noqa: E402
+from mcl.particles import Particles  # noqa: E402
+from mcl.raycast.table import RangeTable  # noqa: E402
 from mcl.types import OccupancyGrid, ScanSequence  # noqa: E402
 
 N_ANGLES = 360  # range-table angle bins (1 degree), as benchmarks/bench_raycast.py

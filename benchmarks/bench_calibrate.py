@@ -60,7 +60,8 @@ LOGS = ("robotdata1", "robotdata2", "robotdata3", "robotdata4", "robotdata5")
 
 def speed(n: int, repeat: int) -> None:
     """Time EM on synthetic readings (range_max 81.83 m, z* uniform in [0.3, 30] m)."""
-    from mcl.calibrate import BeamIntrinsics, fit_beam_model, sample_beam_model
+    from mcl.calibration.beam_em import fit_beam_model
+    from mcl.calibration.beam_mixture import BeamIntrinsics, sample_beam_model
 
     true = BeamIntrinsics(0.75, 0.1, 0.03, 0.12, 0.2, 0.3)
     zmax = 81.83
@@ -130,7 +131,8 @@ def _mcl(*args: str) -> str:
 
 def simulated(duration_s: float, seed: int, beam_step: int) -> bool:
     """Simulate, calibrate against the truth, print learned vs true; return all within 20%."""
-    from mcl.simulate import LaserParams, OdometryParams
+    from mcl.sim.laser import LaserParams
+    from mcl.sim.odometry import OdometryParams
     from pipeline.calibrate.command import CalibrateOptions, calibrate
 
     lam = LaserParams().lambda_short_per_m
@@ -249,7 +251,7 @@ def compare(
     With ``beam_only`` a third config, the calibrated beam model with the default alphas,
     separates the effect of the sensor model from that of the motion model.
     """
-    from mcl.filter import FilterConfig
+    from mcl.config import FilterConfig
     from pipeline.config import load_config
     from pipeline.run import RunOptions, run
 

@@ -46,10 +46,11 @@ import numpy as np
 
 import mcl.filter as mcl_filter
 import mcl.localize as mcl_localize
-from mcl.filter import FilterConfig
-from mcl.localize import RunResult, prepare_map, run_filter
-from mcl.resample import RESAMPLERS
-from mcl.sensor import BeamModelParams
+from mcl.config import FilterConfig
+from mcl.localize import prepare_map, run_filter
+from mcl.resampling.resamplers import RESAMPLERS
+from mcl.run import RunResult
+from mcl.sensors.beam import BeamModelParams
 
 TARGET_S = 10.0
 

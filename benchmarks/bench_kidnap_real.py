@@ -7,10 +7,10 @@ Each of robotdata1..5 is cut with ``converters.kidnap.kidnap_log`` (the records 
 ``--cut-s`` seconds starting at 40% of the log removed, so the robot jumps), and the student's
 hand-cut robotdata1 (``robotdata1_kidnapped_MiaoYu1``, cut at 65.9 s and 107.2 s) is run as
 it is. Each is localized from global initialization through the normal path (``pipeline.run``,
-no recording) and judged by ``mcl.metrics.agreement_metrics``: relocalized when, after the
-(last) cut, a scan's agreement and the median agreement over all later scans are both >= 0.85;
-the time is seconds of log time after the cut. Every run is seeded: the numbers depend on the
-machine only through the wall time.
+no recording) and judged by ``mcl.evaluation.agreement.agreement_metrics``: relocalized when,
+after the (last) cut, a scan's agreement and the median agreement over all later scans are
+both >= 0.85; the time is seconds of log time after the cut. Every run is seeded: the numbers
+depend on the machine only through the wall time.
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ from _common import footer, header, print_table  # noqa: E402
 
 from converters.bundled import bundled_log_path  # noqa: E402
 from converters.kidnap import kidnap_log  # noqa: E402
-from mcl.metrics import agreement_metrics  # noqa: E402
+from mcl.evaluation.agreement import agreement_metrics  # noqa: E402
 from pipeline.config import load_config  # noqa: E402
 from pipeline.run import RunOptions, run  # noqa: E402
 from pipeline.summary import (  # noqa: E402

@@ -39,9 +39,9 @@ from pathlib import Path
 import _common as C
 import numpy as np
 
-from mcl.landmark_sim import LandmarkScenario, LandmarkScenarioParams, simulate_landmarks
-from mcl.landmarks import LandmarkConfig, run_landmark_filter
-from mcl.motion import OdometryMotionParams
+from mcl.landmarks.filter import LandmarkConfig, run_landmark_filter
+from mcl.motion.odometry import OdometryMotionParams
+from mcl.sim.landmarks import LandmarkScenario, LandmarkScenarioParams, simulate_landmarks
 
 LOCALIZED_M = 0.25
 SEED_BASE = 1000  # scenario seeds SEED_BASE + s; filter seeds s

@@ -23,15 +23,9 @@ import _common as C
 import numba
 import numpy as np
 
-from mcl.raycast import (
-    CASTER_NAMES,
-    RangeTable,
-    RayMap,
-    build_range_table,
-    cast_table_many,
-    make_caster,
-    prepare_ray_map,
-)
+from mcl.raycast.ray_map import RayMap, prepare_ray_map
+from mcl.raycast.registry import CASTER_NAMES, make_caster
+from mcl.raycast.table import RangeTable, build_range_table, cast_table_many
 from mcl.types import OccupancyGrid
 
 REPO = Path(__file__).resolve().parents[1]

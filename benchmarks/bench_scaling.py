@@ -31,11 +31,14 @@ import _common as C
 import numba
 import numpy as np
 
+from mcl.config import FilterConfig
 from mcl.diagnostics.agreement import ScanAgreement
-from mcl.filter import Control, FilterConfig, ParticleFilter, Scan, SensorLike, init_uniform_free
+from mcl.filter import ParticleFilter
+from mcl.initialization import init_uniform_free
 from mcl.localize import PreparedMap, geometry_of, make_sensor, prepare_map
-from mcl.sensor import BeamModelParams
-from mcl.types import ScanSequence
+from mcl.sensors.beam import BeamModelParams
+from mcl.sensors.protocol import SensorModel as SensorLike
+from mcl.types import Control, Scan, ScanSequence
 
 
 def new_filter(

@@ -29,9 +29,11 @@ import _common as C
 import numba
 import numpy as np
 
-from mcl.filter import FilterConfig, Scan
+from mcl.config import FilterConfig
 from mcl.localize import PreparedMap, geometry_of, make_sensor, prepare_map
-from mcl.sensor import BeamModelParams, LikelihoodFieldParams
+from mcl.sensors.beam import BeamModelParams
+from mcl.sensors.likelihood_field import LikelihoodFieldParams
+from mcl.types import Scan
 
 TARGET_M_PER_S = 150.0  # beam model on the range table, 2 threads
 

@@ -3,11 +3,11 @@
 Run from the repository root: ``.venv/bin/python benchmarks/bench_sim_accuracy.py``.
 
 For each of ``--logs`` K logs (seed ``--seed0 + i``) it simulates a Wean log with
-``mcl.simulate`` (duration uniform in [--min-duration, --max-duration] s, laser noise sigma
+``mcl.sim.simulate`` (duration uniform in [--min-duration, --max-duration] s, laser noise sigma
 uniform in [--min-sigma, --max-sigma] m, person-sized dynamic obstacles on every other log),
 writes it as a course log, and runs the filter through the normal path (course log -> MCAP
 -> ``pipeline.run.run`` with no recording) from global initialization with the default
-configuration (or ``--config``), once per filter seed. Then ``mcl.metrics.truth_metrics``:
+configuration (or ``--config``), once per filter seed. Then ``mcl.evaluation.truth.truth_metrics``:
 success (converged, final pose within 0.5 m / 10 deg), ATE RMSE after convergence, time to
 converge. ``--kidnap`` kidnaps each log at a uniform time in [40%, 60%] of its duration
 (odometry unaware) and also reports the recovery rate within ``--recovery-limit`` s and the
@@ -38,8 +38,10 @@ from _common import footer, header, print_table  # noqa: E402
 from converters.bundled import bundled_map_path  # noqa: E402
 from converters.course_log_writer import simulation_records, write_course_log  # noqa: E402
 from converters.maps import read_map  # noqa: E402
-from mcl.metrics import TruthMetrics, truth_metrics  # noqa: E402
-from mcl.simulate import LaserParams, ObstacleParams, SimulationParams, simulate  # noqa: E402
+from mcl.evaluation.truth import TruthMetrics, truth_metrics  # noqa: E402
+from mcl.sim.laser import LaserParams  # noqa: E402
+from mcl.sim.obstacles import ObstacleParams  # noqa: E402
+from mcl.sim.simulate import SimulationParams, simulate  # noqa: E402
 from mcl.types import OccupancyGrid  # noqa: E402
 from pipeline.run import RunOptions, run  # noqa: E402
 from pipeline.trajectory import read_tum_ns, write_tum  # noqa: E402

@@ -39,19 +39,8 @@ from mcl.resampling.weights import (
 from mcl.sensors.protocol import SensorModel
 from mcl.types import B1, F64, I64, Control, Scan
 
-__all__ = [  # noqa: RUF022
+__all__ = [
     "ParticleFilter",
-    # TRANSITIONAL SHIM: the names below are re-exported for the old import path.
-    "AgreementMap",
-    "Control",
-    "FilterConfig",
-    "FreeSpace",
-    "Particles",
-    "Scan",
-    "SensorLike",
-    "StepHealth",
-    "init_gaussian",
-    "init_uniform_free",
 ]
 
 
@@ -310,9 +299,3 @@ class ParticleFilter:
         s.resampled = True
         s.n_injected += n_inject
         return new
-
-
-# TRANSITIONAL SHIM
-from mcl.diagnostics.agreement import AgreementMap as AgreementMap  # noqa: E402
-from mcl.initialization import init_gaussian as init_gaussian  # noqa: E402
-from mcl.sensors.protocol import SensorModel as SensorLike  # noqa: E402

@@ -30,19 +30,12 @@ from mcl.sensors.protocol import SensorModel
 from mcl.sensors.scan_geometry import ScanGeometry
 from mcl.types import F64, OccupancyGrid, Scan, ScanSequence
 
-__all__ = [  # noqa: RUF022
+__all__ = [
     "PreparedMap",
     "geometry_of",
     "make_sensor",
     "prepare_map",
     "run_filter",
-    # TRANSITIONAL SHIM: the names below are re-exported for the old import path.
-    "RecoverySeries",
-    "RunResult",
-    "StepCallback",
-    "best_smoothed_path",
-    "path_scorer",
-    "smoothed_view",
 ]
 
 
@@ -158,8 +151,3 @@ def run_filter(
     smoothed = best_smoothed_path(pf, scans, ranges, scorer, pm.agreement)
     seconds = result.filter_seconds + time.perf_counter() - t_start  # updates and smoothing
     return replace(result, smoothed_pose=smoothed, filter_seconds=seconds)
-
-
-# TRANSITIONAL SHIM
-from mcl.offline.best_path import smoothed_view as smoothed_view  # noqa: E402
-from mcl.run import RecoverySeries as RecoverySeries  # noqa: E402

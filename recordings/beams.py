@@ -17,10 +17,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from mcl.filter import AgreementMap
+from mcl.diagnostics.agreement import AgreementMap
 from mcl.geometry import laser_poses
-from mcl.raycast import make_caster
-from mcl.sensor import end_point_distances, end_point_near_mask
+from mcl.raycast.registry import make_caster
+from mcl.sensors.end_point import end_point_distances, end_point_near_mask
 from mcl.types import F32, F64, OccupancyGrid, ScanSequence
 
 HIT, SHORT, MAX, UNEXPLAINED = 0, 1, 2, 3

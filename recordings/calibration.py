@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from converters.atomic import atomic_path
-from mcl.calibrate import ModelSlice
+from mcl.calibration.slices import ModelSlice
 from mcl.types import F64
 
 APPLICATION_ID = "wean-mcl-calibration"

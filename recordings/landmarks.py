@@ -34,7 +34,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from converters.atomic import atomic_path
-from mcl.landmarks import LandmarkMap, LandmarkRunResult, LandmarkSequence
+from mcl.landmarks.filter import LandmarkRunResult
+from mcl.landmarks.map import LandmarkMap, LandmarkSequence
 from mcl.types import F32, F64, I64
 from recordings.particles import ParticleHistory
 from recordings.rerun_recording import (

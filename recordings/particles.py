@@ -17,7 +17,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from mcl.filter import ParticleFilter, Particles
+from mcl.filter import ParticleFilter
+from mcl.particles import Particles
 from mcl.types import F32, F64, I64
 
 _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
@@ -37,9 +38,9 @@ def particle_mass(x: F64, weights: F64, *, copies: bool = True) -> F64:
     """Return each particle's relative mass: N x the total weight of the particles at its pose.
 
     With ``copies``, runs of bitwise-equal x are taken as copies of one pose: resampling makes
-    them, and every resampler returns its ancestor indices in non-decreasing order
-    (mcl.resample's contract), so copies are adjacent. Without, each particle is its own pose
-    (mass = N x weight).
+    them, and every resampler returns its ancestor indices in non-decreasing order (the
+    resamplers' contract, mcl.resampling), so copies are adjacent. Without, each particle is its
+    own pose (mass = N x weight).
     """
     n = x.shape[0]
     if not copies or n == 0:

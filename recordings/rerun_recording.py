@@ -42,7 +42,7 @@ from numpy.typing import NDArray
 
 from converters.atomic import atomic_path
 from mcl.geometry import compose, inverse
-from mcl.localize import RunResult
+from mcl.run import RunResult
 from mcl.types import F32, F64, OccupancyGrid, ScanSequence
 from recordings.beams import CLASS_NAMES, HIT, MAX, SHORT, UNEXPLAINED, BeamClasses
 from recordings.particles import ParticleHistory

@@ -17,7 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from mcl.geometry import wrap_angle, wrap_angles
-from mcl.landmarks import LandmarkMap, LandmarkSequence, landmark_motion
+from mcl.landmarks.filter import landmark_motion
+from mcl.landmarks.map import LandmarkMap, LandmarkSequence
 from mcl.motion.odometry import OdometryMotionParams, sample_odometry_motion
 from mcl.params import param
 from mcl.types import F64, OccupancyGrid

@@ -7,7 +7,7 @@ import gzip
 from pathlib import Path
 
 from converters.bundled import bundled_log_path
-from mcl.filter import FilterConfig
+from mcl.config import FilterConfig
 
 
 def small_course_log(path: Path, n_lines: int = 200) -> Path:

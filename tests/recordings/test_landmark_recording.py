@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 from rerun.chunk import RrdReader
 
-from mcl.landmark_sim import LandmarkScenario, LandmarkScenarioParams, simulate_landmarks
-from mcl.landmarks import LandmarkConfig, LandmarkRunResult, run_landmark_filter
+from mcl.landmarks.filter import LandmarkConfig, LandmarkRunResult, run_landmark_filter
+from mcl.sim.landmarks import LandmarkScenario, LandmarkScenarioParams, simulate_landmarks
 from recordings import landmarks as rl
 from recordings.particles import ParticleHistory
 

@@ -16,8 +16,10 @@ from rerun.chunk import RrdReader
 
 from converters.convert import convert_log
 from converters.mcap_reader import read_mcap
-from mcl.filter import AgreementMap, FilterConfig
-from mcl.localize import PreparedMap, RunResult, prepare_map, run_filter
+from mcl.config import FilterConfig
+from mcl.diagnostics.agreement import AgreementMap
+from mcl.localize import PreparedMap, prepare_map, run_filter
+from mcl.run import RunResult
 from mcl.types import OccupancyGrid, ScanSequence
 from recordings import rerun_recording as rrec
 from recordings.beams import HIT, MAX, SHORT, UNEXPLAINED, classify_beams
@@ -278,7 +280,7 @@ def test_failed_write_leaves_nothing(
 def test_the_challenger_cloud_is_recorded_while_there_is_one(run: Run, tmp_path: Path) -> None:
     from types import SimpleNamespace
 
-    from mcl.filter import Particles
+    from mcl.particles import Particles
 
     rng = np.random.default_rng(0)
     s = len(run.scans)

@@ -9,10 +9,10 @@ import math
 import numpy as np
 import pytest
 
-from mcl.landmark_sim import LANDMARK_SITES_M, LandmarkScenarioParams, simulate_landmarks
 from mcl.landmarks.filter import LandmarkConfig, make_landmark_filter, run_landmark_filter
 from mcl.landmarks.map import LandmarkMap
 from mcl.motion.odometry import OdometryMotionParams
+from mcl.sim.landmarks import LANDMARK_SITES_M, LandmarkScenarioParams, simulate_landmarks
 from mcl.types import Control
 from tests.mcl.landmarks._data import LM_XY, TRUE_POSE, exact_scan
 

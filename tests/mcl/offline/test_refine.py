@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from mcl.geometry import compose_delta, laser_pose
-from mcl.offline.refine import RefineParams, path_energy, refine_paths
+from mcl.offline.refine import path_energy, refine_paths
+from mcl.offline.smoothing import RefineParams
 from mcl.raycast.distance import signed_distance_m
 from mcl.raycast.ray_map import prepare_ray_map
 from mcl.raycast.registry import make_caster

@@ -58,7 +58,7 @@ def test_min_share_is_a_floor_once_the_averages_have_begun() -> None:
 
 
 def test_the_default_is_a_challenger_that_injects_nothing_into_the_tracked_cloud() -> None:
-    # Measured on the Wean logs (mcl.augmented docstring): "mix" lures the cloud away.
+    # Measured on the Wean logs (docs/experiments.md): "mix" lures the cloud away.
     p = AugmentedParams()
     assert p.enabled and p.mode == "challenger"
     assert AugmentedState(-1.0, -9.0).injection_share(p) == 0.0

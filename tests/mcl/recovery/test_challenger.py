@@ -130,7 +130,7 @@ def test_the_challenger_takes_over_after_a_kidnapping(room_pm: PreparedMap) -> N
     assert all(h.n_challenger == 0 for h in health[switched[0] :])
     assert all(h.n_injected == 0 for h in health[switched[0] + 1 :])
     # The genealogy starts afresh at the switch: the traced path jumps there from A to B (the
-    # offline estimate then moves the jump back to where the scans switch, mcl.refine).
+    # offline estimate then moves the jump back to where the scans switch, mcl.offline.jumps).
     from mcl.offline.genealogy import smoothed_poses
 
     odoms = np.array([odom(0.0, 0.0, 0.05 * k) for k in range(1, 151)])

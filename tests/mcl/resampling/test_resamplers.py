@@ -1,6 +1,6 @@
 """Resamplers: index invariants (hypothesis), expected counts, per-scheme count bounds, helpers.
 
-Every test is parametrized over ``mcl.resample.RESAMPLERS`` so that a newly registered
+Every test is parametrized over ``mcl.resampling.resamplers.RESAMPLERS`` so that a newly registered
 resampler is checked without editing this file. Per-scheme bounds (Douc, Cappe, Moulines 2005):
 systematic counts lie in {floor(m w), ceil(m w)}; stratified counts within one of those;
 residual keeps at least floor(m w) copies.

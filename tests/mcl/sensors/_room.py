@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from mcl.filter import FilterConfig
+from mcl.config import FilterConfig
 from mcl.geometry import laser_poses
 from mcl.localize import make_sensor, prepare_map
 from mcl.particles import Particles

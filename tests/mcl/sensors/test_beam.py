@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from mcl.filter import FilterConfig
+from mcl.config import FilterConfig
 from mcl.localize import prepare_map
 from mcl.raycast.table import RangeTable
 from mcl.sensors.beam import (

@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from mcl.filter import FilterConfig
+from mcl.config import FilterConfig
 from mcl.geometry import laser_poses
 from mcl.localize import prepare_map
 from mcl.raycast.registry import CASTER_NAMES, make_caster

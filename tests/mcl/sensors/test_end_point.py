@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mcl.filter import FilterConfig
+from mcl.config import FilterConfig
 from mcl.localize import prepare_map
 from mcl.sensors.end_point import end_point_distances, end_point_near_mask
 from mcl.types import OccupancyGrid

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mcl.filter import FilterConfig
+from mcl.config import FilterConfig
 from mcl.localize import prepare_map
 from mcl.raycast.table import RangeTable
 from mcl.sensors.likelihood_field import LikelihoodFieldParams, likelihood_field_loglik

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mcl.filter import FilterConfig
+from mcl.config import FilterConfig
 from mcl.raycast.table import RangeTable
 from mcl.sensors.protocol import SensorModel
 from mcl.types import OccupancyGrid, Scan
