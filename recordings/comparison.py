@@ -3,7 +3,7 @@
 Entities, in map coordinates (metres), one subtree per log:
 
 - ``<log>/map``: the occupancy map image scaled into map coordinates (static), logged exactly
-  as in a run's recording (``recordings.rerun_recording.log_map``), y-flipped to point up;
+  as in a run's recording (``recordings.scene.log_map``), y-flipped to point up;
 - ``<log>/<config>/seed-<n>``: the whole estimated trajectory as a line strip (static), in
   the seed's colour, thin and faded when the run did not succeed;
 - ``<log>/<config>/seed-<n>/pose``: the estimate at each scan on the ``scan_time`` timeline
@@ -26,13 +26,8 @@ import numpy as np
 
 from converters.atomic import atomic_path
 from mcl.types import F64, I64, OccupancyGrid
-from recordings.rerun_recording import (
-    APPLICATION_ID,
-    SCAN_TIME,
-    log_map,
-    log_world_frame,
-    world_bounds,
-)
+from recordings.rerun_recording import APPLICATION_ID, SCAN_TIME
+from recordings.scene import log_map, log_world_frame, world_bounds
 
 __all__ = ["ComparisonLog", "ComparisonTrack", "blueprint", "seed_color", "write_comparison"]
 

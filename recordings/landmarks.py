@@ -38,13 +38,8 @@ from mcl.landmarks.filter import LandmarkRunResult
 from mcl.landmarks.map import LandmarkMap, LandmarkSequence
 from mcl.types import F32, F64, I64
 from recordings.particles import ParticleHistory
-from recordings.rerun_recording import (
-    APPLICATION_ID,
-    RecordingStats,
-    log_map,
-    log_world_frame,
-    mass_colors,
-)
+from recordings.rerun_recording import APPLICATION_ID, RecordingStats
+from recordings.scene import log_map, log_world_frame, mass_colors
 
 STEP = "step"
 SENSOR_TIME = "sensor_time"

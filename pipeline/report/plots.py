@@ -32,7 +32,7 @@ def plot_trajectories(
     from matplotlib.figure import Figure
 
     from recordings.comparison import seed_color
-    from recordings.rerun_recording import map_image
+    from recordings.scene import map_image
 
     configs = sorted({r.config for r in rows})
     tracks = {(r.config, r.seed): load_trajectory(r) for r in rows}

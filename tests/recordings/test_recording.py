@@ -233,34 +233,6 @@ def test_particle_mass_counts_adjacent_copies() -> None:
     np.testing.assert_allclose(particle_mass(x, w, copies=False), np.ones(6))
 
 
-def test_dead_reckoning_is_aligned_at_the_first_converged_pose() -> None:
-    rng = np.random.default_rng(0)
-    odom = np.cumsum(rng.normal(size=(20, 3)) * 0.1, axis=0)
-    pose = rrec.compose(np.tile([[5.0, -2.0, 1.0]], (20, 1)), odom)
-    converged = np.arange(20) >= 4
-    first, dr = rrec.dead_reckoning(odom, pose, converged)
-    assert first == 4
-    np.testing.assert_allclose(dr, pose, atol=1e-12)  # the same rigid offset throughout
-    assert rrec.dead_reckoning(odom, pose, np.zeros(20, dtype=bool))[0] == -1
-
-
-def test_covariance_ellipse_is_two_sigma() -> None:
-    pose = np.array([[1.0, 2.0, 0.0]])
-    cov = np.diag([0.25, 0.04, 0.1])[None]
-    pts = rrec.covariance_ellipses(pose, cov)[0]
-    assert pts[:, 0].max() - 1.0 == pytest.approx(1.0, abs=1e-3)
-    assert pts[:, 1].max() - 2.0 == pytest.approx(0.4, abs=1e-3)
-    assert np.allclose(pts[0], pts[-1], atol=1e-6)
-
-
-def test_mass_colors_span_the_map() -> None:
-    c = rrec.mass_colors(np.array([0.0, 1e-3, 1.0, 10.0, 1e6, math.nan]))
-    assert c.dtype == np.uint8 and c.shape == (6, 3)
-    assert c[0].tolist() == c[1].tolist() == c[5].tolist()
-    assert c[3].tolist() == c[4].tolist()
-    assert c[0].tolist() != c[2].tolist() != c[3].tolist()
-
-
 def test_failed_write_leaves_nothing(
     run: Run, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
