@@ -147,9 +147,9 @@ class ParticleFilter:
             est, labels, n_labels = estimate_pose_labelled(
                 p.x, p.y, p.theta, w, self.config.estimator
             )
-            means = self._record_genealogy(p, w, labels, n_labels)
+            self._record_genealogy(p, w, labels, n_labels)
             if self.policy(PolicyState(moved, s.ess, len(p), self.n_updates)):
-                p = self._resample(p, w, labels, n_labels, means, s)
+                p = self._resample(p, w, labels, n_labels, s)
             else:
                 self.injected = np.zeros(len(p), dtype=np.bool_)
                 self._ancestor_labels = labels
@@ -213,9 +213,8 @@ class ParticleFilter:
             s.challenger_score, s.switched, s.challenger_agreement,
         )  # fmt: skip
 
-    def _record_genealogy(self, p: Particles, w: F64, labels: I64, n_labels: int) -> F64:
-        """Append this update's cluster means, weights and parents (mcl.offline.genealogy);
-        return the means (n_labels, 3)."""
+    def _record_genealogy(self, p: Particles, w: F64, labels: I64, n_labels: int) -> None:
+        """Append this update's cluster means, weights and parents (mcl.offline.genealogy)."""
         means, cw = cluster_means(p.x, p.y, p.theta, w, labels, n_labels)
         anc = self._ancestor_labels
         if anc is not None and anc.shape[0] == len(p):
@@ -223,15 +222,13 @@ class ParticleFilter:
         else:
             parents = np.full(n_labels, -1, dtype=np.int64)
         self.genealogy.append(GenealogyStep(self.n_scans, means, cw, parents))
-        return means
 
     def _resample(
-        self, p: Particles, w: F64, labels: I64, n_labels: int, means: F64, s: _Signals
+        self, p: Particles, w: F64, labels: I64, n_labels: int, s: _Signals
     ) -> Particles:
         """Return the resampled particles; count the injected and kept into ``s``.
 
-        ``labels`` (N,) and ``n_labels`` are the estimator's clusters of ``p`` (cluster_labels),
-        ``means`` (n_labels, 3) their weighted mean poses (for distinct kept hypotheses).
+        ``labels`` (N,) and ``n_labels`` are the estimator's clusters of ``p`` (cluster_labels).
 
         The count is N, or KLD-sized (Fox 2003) when enabled; the heaviest clusters are topped
         up to keep their hypotheses (mcl.resampling.hypotheses); when augmented MCL asks for a
@@ -269,7 +266,7 @@ class ParticleFilter:
         if h.enabled:
             before = ancestors.shape[0]
             ancestors, log_w = keep_hypotheses(
-                ancestors, p.log_w, labels, n_labels, h, self.resample, rng, means
+                ancestors, p.log_w, labels, n_labels, h, self.resample, rng
             )
             s.n_kept = int(np.unique(labels[ancestors[before:]]).shape[0])
         anc_labels = labels[ancestors]

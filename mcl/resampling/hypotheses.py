@@ -38,25 +38,12 @@ class HypothesisParams:
         1000.0, "A cluster whose log weight is this far below the heaviest one is no longer "
         "kept (it then gets its proportional share, usually none).", unit="nats",
     )  # fmt: skip
-    distinct_m: float = param(
-        0.0, "The K kept clusters are distinct hypotheses: a cluster whose mean lies within "
-        "distinct_m and distinct_rad of a heavier kept one belongs to that hypothesis and "
-        "takes no slot (0: every cluster counts). A converged basin spans many cells, and "
-        "counted cell by cell one basin can fill all K slots and push out a rival basin.",
-        unit="m",
-    )  # fmt: skip
-    distinct_rad: float = param(
-        0.8, "Heading tolerance of distinct_m: clusters within both belong to one hypothesis.",
-        unit="rad",
-    )  # fmt: skip
 
     def __post_init__(self) -> None:
         if self.max_hypotheses < 1 or self.min_particles < 1:
             raise ValueError("max_hypotheses and min_particles must be >= 1")
         if not self.max_deficit_nats > 0:
             raise ValueError("max_deficit_nats must be > 0")
-        if self.distinct_m < 0 or self.distinct_rad < 0:
-            raise ValueError("distinct_m and distinct_rad must be >= 0")
 
 
 def cluster_log_weights(log_w: F64, labels: I64, n_labels: int) -> F64:
@@ -70,30 +57,6 @@ def cluster_log_weights(log_w: F64, labels: I64, n_labels: int) -> F64:
     return np.where(np.isfinite(mx), out, -np.inf)
 
 
-def distinct_order(lwc: F64, centers: F64 | None, params: HypothesisParams) -> I64:
-    """Return int64 (<= K,): the heaviest clusters, skipping any near a heavier chosen one.
-
-    ``lwc`` (C,) are the clusters' log weights, ``centers`` (C, 3) their mean poses; "near"
-    is within ``distinct_m`` in position and ``distinct_rad`` in heading. Without centers, or
-    with ``distinct_m`` 0, the K heaviest.
-    """
-    order = np.argsort(-lwc, kind="stable")
-    if centers is None or params.distinct_m <= 0:
-        return order[: params.max_hypotheses].astype(np.int64)
-    picked: list[int] = []
-    for c in order:
-        if not np.isfinite(lwc[c]) or len(picked) >= params.max_hypotheses:
-            break
-        if picked:
-            sel = centers[picked]
-            near = np.hypot(sel[:, 0] - centers[c, 0], sel[:, 1] - centers[c, 1])
-            dth = np.abs((sel[:, 2] - centers[c, 2] + np.pi) % (2 * np.pi) - np.pi)
-            if np.any((near < params.distinct_m) & (dth < params.distinct_rad)):
-                continue
-        picked.append(int(c))
-    return np.asarray(picked, dtype=np.int64)
-
-
 def keep_hypotheses(
     ancestors: I64,
     log_w: F64,
@@ -102,7 +65,6 @@ def keep_hypotheses(
     params: HypothesisParams,
     resampler: Resampler,
     rng: np.random.Generator,
-    centers: F64 | None = None,
 ) -> tuple[I64, F64]:
     """Return (ancestor indices (M,), normalized log weights (M,)) with the K heaviest kept.
 
@@ -110,13 +72,12 @@ def keep_hypotheses(
     (N,) and cluster ``labels`` (N,) in [0, n_labels). Each of the K heaviest clusters with
     fewer than ``min_particles`` ancestors is topped up from its own particles (drawn by
     ``resampler`` on its normalized in-cluster weights) and all its particles then carry
-    log(W_c / n_c); every other particle keeps the equal weight 1 / n. With ``centers``
-    (n_labels, 3), the clusters' mean poses, the K are distinct hypotheses (distinct_order).
+    log(W_c / n_c); every other particle keeps the equal weight 1 / n.
     """
     n = ancestors.shape[0]
     lwc = cluster_log_weights(log_w, labels, n_labels)
     lwc = lwc - np.logaddexp.reduce(lwc[np.isfinite(lwc)])
-    order = distinct_order(lwc, centers, params)
+    order = np.argsort(-lwc, kind="stable")[: params.max_hypotheses]
     best = lwc[order[0]]
     counts = np.bincount(labels[ancestors], minlength=n_labels)
     extra: list[I64] = []
@@ -147,4 +108,4 @@ def keep_hypotheses(
     return idx, out
 
 
-__all__ = ["HypothesisParams", "cluster_log_weights", "distinct_order", "keep_hypotheses"]
+__all__ = ["HypothesisParams", "cluster_log_weights", "keep_hypotheses"]

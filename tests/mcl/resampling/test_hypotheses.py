@@ -5,12 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mcl.resampling.hypotheses import (
-    HypothesisParams,
-    cluster_log_weights,
-    distinct_order,
-    keep_hypotheses,
-)
+from mcl.resampling.hypotheses import HypothesisParams, cluster_log_weights, keep_hypotheses
 from mcl.resampling.resamplers import RESAMPLERS
 
 
@@ -65,18 +60,6 @@ def test_nothing_changes_when_every_kept_cluster_is_populated() -> None:
     assert np.all(out == -np.log(1000))
 
 
-def test_distinct_is_off_by_default() -> None:
-    centers = np.array([[0.0, 0.0, 0.0], [0.5, 0.0, 0.0], [6.0, 0.0, 0.0]])
-    lwc = np.log(np.array([0.6, 0.3, 0.1]))
-    p = HypothesisParams(max_hypotheses=2)
-    np.testing.assert_array_equal(distinct_order(lwc, centers, p), [0, 1])
-
-
-def test_negative_distinct_settings_are_rejected() -> None:
-    with pytest.raises(ValueError):
-        HypothesisParams(distinct_m=-1.0)
-
-
 def test_only_the_heaviest_k_within_the_deficit_are_kept() -> None:
     # five clusters, weights 0.9, 1e-3, 1e-4, 1e-5 and exp(-2000) (beyond the deficit)
     shares = np.array([0.9, 1e-3, 1e-4, 1e-5])
@@ -97,37 +80,17 @@ def test_only_the_heaviest_k_within_the_deficit_are_kept() -> None:
     assert counts[3] >= 30 and counts[4] == 0
 
 
-def test_distinct_order_gives_one_slot_per_basin() -> None:
-    # Clusters 0-3: one basin (cells 0.5 m apart, same heading); 4: 6 m along the corridor;
-    # 5: on the first basin's spot but facing the other way (a distinct hypothesis).
-    centers = np.array([
-        [0.0, 0.0, 0.0], [0.5, 0.0, 0.1], [0.0, 0.5, -0.1], [1.0, 0.0, 0.0],
-        [6.0, 0.0, 0.0], [0.2, 0.0, np.pi],
-    ])  # fmt: skip
-    lwc = np.log(np.array([0.4, 0.3, 0.15, 0.1, 0.01, 0.001]))
-    p = HypothesisParams(max_hypotheses=3, distinct_m=1.5, distinct_rad=0.8)
-    np.testing.assert_array_equal(distinct_order(lwc, centers, p), [0, 4, 5])
-    # counted cell by cell, the first basin fills every slot
-    off = HypothesisParams(max_hypotheses=3, distinct_m=0.0)
-    np.testing.assert_array_equal(distinct_order(lwc, centers, off), [0, 1, 2])
-
-
-def test_a_rival_basin_behind_a_wide_one_is_kept_with_centers() -> None:
-    # Basin A spans 30 cells of 30 particles each; basin B is one light cluster of 5.
-    n_a, k = 30, 30
-    labels = np.r_[np.repeat(np.arange(k), n_a), np.full(5, k)]
-    w = np.r_[np.full(n_a * k, (1 - 1e-4) / (n_a * k)), np.full(5, 1e-4 / 5)]
-    centers = np.c_[np.r_[0.5 * (np.arange(k) % 3), 6.0], np.zeros(k + 1), np.zeros(k + 1)]
-    centers[:k, 1] = 0.5 * (np.arange(k) // 3) % 1.5  # a 1.5 m x 1 m patch
-    rng = np.random.default_rng(0)
-    sys = RESAMPLERS["systematic"]
-    ancestors = sys(w, 900, rng)
-    p = HypothesisParams(max_hypotheses=24, min_particles=20, distinct_m=1.5, distinct_rad=0.8)
-    idx, _ = keep_hypotheses(ancestors, np.log(w), labels, k + 1, p, sys, rng)
-    assert (labels[idx] == k).sum() == 0  # without centers: basin A's cells take every slot
-    idx, out = keep_hypotheses(ancestors, np.log(w), labels, k + 1, p, sys, rng, centers)
-    assert (labels[idx] == k).sum() == 20
-    assert np.exp(out[labels[idx] == k]).sum() == pytest.approx(1e-4, rel=1e-3)  # its share
+def test_the_heaviest_clusters_take_the_slots_in_weight_order() -> None:
+    # Clusters 1-3 are light; with K = 2 only cluster 0 and the heaviest light one are kept.
+    labels = np.repeat(np.arange(4), 10)
+    shares = np.array([0.97, 1e-3, 2e-2, 9e-3])
+    log_w = np.repeat(np.log(shares), 10) - np.log(10)
+    rng = np.random.default_rng(3)
+    ancestors = np.zeros(40, dtype=np.int64)  # every ancestor in cluster 0
+    p = HypothesisParams(max_hypotheses=2, min_particles=5)
+    idx, _ = keep_hypotheses(ancestors, log_w, labels, 4, p, RESAMPLERS["systematic"], rng)
+    counts = np.bincount(labels[idx], minlength=4)
+    assert counts[2] == 5 and counts[1] == 0 and counts[3] == 0
 
 
 def test_the_kept_sample_estimates_the_same_posterior() -> None:
