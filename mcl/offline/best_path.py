@@ -16,6 +16,7 @@ from mcl.diagnostics.agreement import AgreementMap
 from mcl.evaluation.agreement import path_signals
 from mcl.offline.genealogy import final_candidates, smoothed_poses
 from mcl.offline.refine import path_energy, refine_paths
+from mcl.offline.standing import hold_standing_start
 from mcl.particles import Particles
 from mcl.sensors.likelihood_field import LikelihoodFieldModel, LikelihoodFieldParams
 from mcl.sensors.protocol import SensorModel
@@ -67,14 +68,15 @@ def best_smoothed_path(
     score "refined", by their energy (lowest wins) measured on the distance to the nearest
     obstacle cell (``path_energy(signed=False)``), else by ``scorer``. The refinement itself
     aligns on the signed distance, which ranks whole paths worse on a real map with imperfect
-    walls.
+    walls. The chosen path's standing start, if any, holds the pose at which the robot starts
+    to move (mcl.offline.standing).
     """
     s = len(scans)
     odom = np.asarray(scans.odom, dtype=np.float64)
     model = pf.sensor if scorer is None else scorer
     cands = final_candidates(pf.genealogy, pf.config.smoothing.candidates)
     if cands.shape[0] == 0:
-        return smoothed_poses(pf.genealogy, odom, s)
+        return hold_standing_start(smoothed_poses(pf.genealogy, odom, s), odom, pf.config.motion)
     paths = np.stack([smoothed_poses(pf.genealogy, odom, s, int(c)) for c in cands])  # (C, S, 3)
     sp = pf.config.smoothing
     if sp.refine and refine_map is not None:
@@ -89,8 +91,7 @@ def best_smoothed_path(
                 scans.range_max_m, a.occupied, a.resolution_m, a.origin_x_m, a.origin_y_m,
                 sp.refine_params(), signed=False,
             )  # fmt: skip
-            refined: F64 = paths[int(np.argmin(rank))]
-            return refined
+            return hold_standing_start(paths[int(np.argmin(rank))], odom, pf.config.motion)
     score = np.zeros(cands.shape[0])
     for i in range(s):  # one sensor call per scan for all candidate paths
         p = Particles(
@@ -99,8 +100,7 @@ def best_smoothed_path(
         )  # fmt: skip
         ll = model.log_likelihood(p, Scan(ranges_m[i], scans.laser_offset[i]), True)
         score += np.where(np.isfinite(ll), ll, -1e6)
-    best: F64 = paths[int(np.argmax(score))]
-    return best
+    return hold_standing_start(paths[int(np.argmax(score))], odom, pf.config.motion)
 
 
 def smoothed_view(result: RunResult, scans: ScanSequence, agreement: AgreementMap,

@@ -1,0 +1,48 @@
+"""The offline path of a robot that stands still before it moves.
+
+Scans taken while the robot stands still all see the same place, and the filter holds its
+update until the odometry passes the motion gate (AMCL's update_min_d / update_min_a), so
+the genealogy says little about where the robot stood. The offline path knows more: the
+pose at which the robot starts to move, traced back from where it localized. Every scan of
+the standing start takes that pose, carried back by the (sub-gate) odometry between them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mcl.geometry import compose_delta
+from mcl.motion.odometry import OdometryMotionParams, moved_enough
+from mcl.types import F64
+
+__all__ = ["first_moving_scan", "hold_standing_start"]
+
+
+def first_moving_scan(odom: F64, params: OdometryMotionParams) -> int:
+    """Return the index of the first odometry pose (S, 3) past the motion gate from pose 0.
+
+    ``len(odom)`` when the robot never moves that far; 0 for an empty sequence.
+    """
+    o = np.asarray(odom, dtype=np.float64)
+    for i in range(1, o.shape[0]):  # scans, not particles or beams: stops at the first move
+        if moved_enough(o[0], o[i], params):
+            return i
+    return int(o.shape[0])
+
+
+def hold_standing_start(path: F64, odom: F64, params: OdometryMotionParams) -> F64:
+    """Return a copy of ``path`` (S, 3) whose standing start holds the first moving pose.
+
+    Scans before ``first_moving_scan`` take the path's pose at that scan moved back by the
+    odometry (S, 3) between them (Thrun et al. 2005, Table 5.6, noise-free). A robot that
+    never moves keeps its last pose throughout.
+    """
+    out = np.array(path, dtype=np.float64, copy=True)
+    o = np.asarray(odom, dtype=np.float64)
+    s = out.shape[0]
+    if s == 0:
+        return out
+    m = min(first_moving_scan(o, params), s - 1)
+    for i in range(m):  # the standing scans
+        out[i] = compose_delta(out[m], o[m], o[i])
+    return out
