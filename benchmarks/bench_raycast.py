@@ -1,13 +1,20 @@
-"""Benchmark the ray casters on Wean Hall: throughput at 1 and 2 threads, agreement with exact.
+"""Benchmark the ray casters on Wean Hall and a large map, side by side with range_libc.
 
 Run: ``.venv/bin/python benchmarks/bench_raycast.py [--poses 10000] [--repeats 3]
-[--baseline REV]``.
+[--baseline REV] [--large] [--range-libc DIR|build|off]``.
 10,000 random free-space poses (uniform in free cells, uniform heading) x 180 beams at
 1 degree, max range 81.83 m. Times are the best of ``--repeats`` after a warm-up call
 (JIT compile excluded); the table build is timed after a small warm-up build. With
 ``--baseline REV`` the exact and table casters (mcl/raycast/) at git revision REV are timed
 in turns with the current ones on the same rays (the machine is shared: the ratio is what
 survives other load) and their outputs compared byte for byte.
+
+``--large`` adds the large map (``bench_raycast_large``): Wean upsampled to 0.03 m and
+cropped to its known area, 721 angle bins, 12 m range (a 0.5 degree laser): time to
+ready from an empty cache and from the cache, memory, and speed / accuracy of every caster
+that fits, with range_libc's CDDT and PCDDT on one thread when it can be built
+(``--range-libc build`` compiles ``../shared/vendor/range_libc`` in a temporary folder;
+never a dependency).
 """
 
 from __future__ import annotations
@@ -23,8 +30,9 @@ import _common as C
 import numba
 import numpy as np
 
+from mcl.raycast.cddt import build_cddt
 from mcl.raycast.ray_map import RayMap, prepare_ray_map
-from mcl.raycast.registry import CASTER_NAMES, make_caster
+from mcl.raycast.registry import AUTO, CASTER_NAMES, make_caster
 from mcl.raycast.table import RangeTable, build_range_table, cast_table_many
 from mcl.types import OccupancyGrid
 
@@ -57,9 +65,20 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--n-angles", type=int, default=360)
     ap.add_argument("--baseline", default=None, help="git revision to compare with, in turns")
+    ap.add_argument("--large", action="store_true", help="also the large map (0.03 m)")
+    ap.add_argument("--wean", action=argparse.BooleanOptionalAction, default=True)
+    ap.add_argument("--range-libc", default="build", help="DIR with range_libc built, 'build', "
+                    "or 'off'")  # fmt: skip
     C.add_layer_option(ap)
     args = ap.parse_args()
     C.set_layer(args.layer)
+    if not args.wean:
+        C.header("ray casting on a large map")
+        import bench_raycast_large
+
+        bench_raycast_large.run(args.poses, args.repeats, args.range_libc)
+        C.footer()
+        return
     C.header("ray casting on Wean: free-space poses x 180 beams")
 
     grid = read_wean()
@@ -92,7 +111,21 @@ def main() -> None:
     assert table is not None
     numba.set_num_threads(max_threads)
 
-    casters = {n: make_caster(n, ray_map=ray_map, range_table=table) for n in CASTER_NAMES}
+    build_cddt(ray_map, 8, True)  # warm
+    cddts = {}
+    for name in ("cddt", "pcddt"):
+        times = []
+        for t in threads:
+            numba.set_num_threads(t)
+            t0 = time.perf_counter()
+            cddts[name] = build_cddt(ray_map, args.n_angles, name == "pcddt")
+            times.append(f"{time.perf_counter() - t0:.2f} s at {t} thr")
+        numba.set_num_threads(max_threads)
+        print(f"{name} build on Wean: {', '.join(times)}; {cddts[name].nbytes / 1e6:.1f} MB")
+    names = [n for n in CASTER_NAMES if n != AUTO]  # "auto" picks the table on Wean
+    casters = {
+        n: make_caster(n, ray_map=ray_map, range_table=table, cddt=cddts.get(n)) for n in names
+    }
     exact = casters["exact"].cast_many(poses, beams, MAX_RANGE_M).astype(np.float64)
     print(f"Wean {grid.shape[0]}x{grid.shape[1]} @ {res} m, {fx.size} free cells; "
           f"{poses.shape[0]} poses x {beams.shape[0]} beams = {n_rays / 1e6:.2f} M rays; "
@@ -123,6 +156,10 @@ def main() -> None:
           f"cell_index {table.cell_index.nbytes / 1e6:.1f} MB int32)")  # fmt: skip
     if args.baseline:
         compare_with(args.baseline, ray_map, table, poses, beams, args.repeats, threads)
+    if args.large:
+        import bench_raycast_large
+
+        bench_raycast_large.run(args.poses, args.repeats, args.range_libc)
     C.footer()
 
 

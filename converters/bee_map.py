@@ -22,6 +22,14 @@ import numpy as np
 
 from converters._open import read_bytes
 from converters.errors import InputError
+from converters.limits import (
+    MAX_ABS_POSITION_M,
+    MAX_MAP_CELLS,
+    MAX_RESOLUTION_M,
+    MIN_RESOLUTION_M,
+    check_finite_in,
+)
+from converters.ros_map import check_has_free_cell
 from mcl.types import B1, F64, OccupancyGrid
 
 _KEY_PREFIX = b"robot_specifications->"
@@ -99,8 +107,16 @@ def read_bee_map(path: str | os.PathLike[str]) -> OccupancyGrid:
         raise InputError(path, "no 'global_map[0]: SIZE_Y SIZE_X' line (not a bee-map file?)")
     if resolution_cm is None:
         raise InputError(path, "header has no robot_specifications->resolution")
-    if not resolution_cm > 0:
-        raise InputError(path, f"resolution must be positive, got {resolution_cm:g} cm")
+    if not check_finite_in(resolution_cm / 100.0, MIN_RESOLUTION_M, MAX_RESOLUTION_M):
+        raise InputError(
+            path,
+            f"resolution {resolution_cm:g} cm is outside [{MIN_RESOLUTION_M * 100:g}, "
+            f"{MAX_RESOLUTION_M * 100:g}] cm",
+        )
+    if max(abs(v) for v in shift_cm.values()) > MAX_ABS_POSITION_M * 100.0:
+        raise InputError(path, f"autoshift is beyond {MAX_ABS_POSITION_M:g} m")
+    if size[0] * size[1] > MAX_MAP_CELLS:
+        raise InputError(path, f"map of {size[0]} x {size[1]} cells is too large")
     size_x, size_y = size
     rows = lines[first_row:]
     while rows and not rows[-1].strip():
@@ -127,6 +143,7 @@ def read_bee_map(path: str | os.PathLike[str]) -> OccupancyGrid:
         raise InputError(path, "malformed map data")  # pragma: no cover - _check_row raises
     unknown = values == -1.0
     occupancy = np.where(unknown, 1.0, 1.0 - values)
+    check_has_free_cell(path, occupancy, unknown)
     return OccupancyGrid(
         occupancy=occupancy,
         unknown=unknown,

@@ -49,5 +49,7 @@ def resolve_log(name_or_path: str) -> Path:
     key = name_or_path.removesuffix(".gz").removesuffix(".log")
     if key in _LOG_FILES:
         return bundled_dir() / _LOG_FILES[key]
+    if path.is_dir():
+        raise InputError(name_or_path, "is a directory, not a log file")
     known = ", ".join(_LOG_FILES)
     raise InputError(name_or_path, f"no such file or bundled log (bundled: {known})")

@@ -8,8 +8,9 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from converters.atomic import atomic_path
-from converters.course_log import ReadStats, iter_records, summarize_log
+from converters.atomic import atomic_path, check_output_paths
+from converters.course_log import LogSummary, ReadStats, iter_records, summarize_log
+from converters.errors import InputError
 from converters.maps import read_map
 from converters.mcap_reader import McapLog, read_mcap
 from converters.mcap_writer import write_mcap
@@ -40,6 +41,16 @@ class ConvertReport:
         return text
 
 
+def _check_summary(log_path: Path, summary: LogSummary) -> None:
+    """Raise InputError if the log has nothing to localize on (no scans, or no range > 0)."""
+    if summary.n_laser == 0:
+        raise InputError(log_path, "no laser scans (L lines) in the log")
+    if summary.n_odometry == 0:
+        raise InputError(log_path, "no odometry (O lines) in the log")
+    if not summary.range_max_m > 0:
+        raise InputError(log_path, "every range reading is 0 or a max reading")
+
+
 def convert_log(
     log_path: str | os.PathLike[str],
     map_path: str | os.PathLike[str] | None,
@@ -50,8 +61,12 @@ def convert_log(
     """Convert ``log_path`` (+ the map, if any) to the MCAP ``out_path``; no partial output."""
     start = time.perf_counter()
     log_path, out_path = Path(log_path), Path(out_path)
+    check_output_paths(
+        {"-o": out_path}, (log_path, Path(map_path) if map_path is not None else None)
+    )
     grid = read_map(map_path) if map_path is not None else None
     summary = summarize_log(log_path, skip_bad_lines=skip_bad_lines)
+    _check_summary(log_path, summary)
     laser_offset = summary.constant_laser_offset()
     stats = ReadStats()
     with atomic_path(out_path) as tmp, tmp.open("wb") as out:
@@ -85,6 +100,7 @@ def read_log_via_mcap(
     """Convert a course log and its map to MCAP in memory and read it back (the one path)."""
     log_path = Path(log_path)
     summary = summarize_log(log_path)
+    _check_summary(log_path, summary)
     buf = io.BytesIO()
     write_mcap(
         buf, iter_records(log_path), read_map(map_path), range_max_m=summary.range_max_m,

@@ -9,6 +9,10 @@ Lines (whitespace separated, lengths in cm, angles in rad, times in s):
 The 180 ranges run from the robot's right to its left (counter-clockwise): beam k is at
 ``LASER_ANGLE_MIN_RAD + k * LASER_ANGLE_INCREMENT_RAD`` in the laser frame. Centimetres become
 metres and seconds become integer nanoseconds (``round(ts * 1e9)``) here, at the boundary.
+
+Values are checked against ``converters.limits``: timestamps in [0, 2^31) s, positions within
+1000 km, headings within 1e6 rad. A range beyond ``MAX_RANGE_M`` (655 m) is no measurement
+of any laser: it is read as a max reading (+inf, "no return") and never sizes anything.
 """
 
 from __future__ import annotations
@@ -21,8 +25,9 @@ from pathlib import Path
 
 import numpy as np
 
-from converters._open import open_binary
+from converters._open import iter_lines
 from converters.errors import InputError
+from converters.limits import MAX_ABS_ANGLE_RAD, MAX_ABS_POSITION_M, MAX_RANGE_M, MAX_TIME_S
 from mcl.types import F32, F64
 
 N_BEAMS = 180
@@ -31,6 +36,8 @@ LASER_ANGLE_INCREMENT_RAD = math.pi / 180
 _CM_PER_M = 100.0
 _N_TOKENS = {"O": 5, "L": 8 + N_BEAMS}
 _MAX_KEPT_ERRORS = 20
+_POSITION_COLUMNS = {"O": (0, 1), "L": (0, 1, 3, 4)}
+_ANGLE_COLUMNS = {"O": (2,), "L": (2, 5)}
 
 
 @dataclass(frozen=True)
@@ -118,12 +125,40 @@ def _parse_line(path: Path, text: str, line: int) -> tuple[str, F64, str]:
     if not finite.all():
         bad = tokens[1 + int(np.argmin(finite))]
         raise InputError(path, f"non-finite value {bad[:30]!r} (NaN or inf)", line)
+    ts = float(values[-1])
+    if not 0.0 <= ts <= MAX_TIME_S:
+        raise InputError(
+            path, f"timestamp {tokens[-1][:30]} s is outside [0, {MAX_TIME_S:.0f}] s", line
+        )
+    for k in _POSITION_COLUMNS[kind]:
+        if abs(values[k]) > MAX_ABS_POSITION_M * _CM_PER_M:
+            raise InputError(
+                path, f"position {tokens[1 + k][:30]} cm is beyond {MAX_ABS_POSITION_M:g} m", line
+            )
+    for k in _ANGLE_COLUMNS[kind]:
+        if abs(values[k]) > MAX_ABS_ANGLE_RAD:
+            raise InputError(
+                path, f"angle {tokens[1 + k][:30]} rad is beyond {MAX_ABS_ANGLE_RAD:g} rad", line
+            )
     if kind == "L":
         negative = values[6 : 6 + N_BEAMS] < 0
         if negative.any():
             k = int(np.argmax(negative))
             raise InputError(path, f"negative range {tokens[7 + k]} cm (beam {k + 1})", line)
     return kind, values, tokens[-1]
+
+
+def _ranges_m(ranges_cm: F64) -> F32:
+    """Return float32 ranges (B,) in metres; readings beyond ``MAX_RANGE_M`` become +inf."""
+    r = ranges_cm / _CM_PER_M
+    out: F32 = np.where(r > MAX_RANGE_M, np.inf, r).astype(np.float32)
+    return out
+
+
+def finite_max_m(ranges_m: F32) -> float:
+    """Return the largest finite range (m) of a scan (B,), 0.0 if it has none."""
+    finite = ranges_m[np.isfinite(ranges_m)]
+    return float(finite.max()) if finite.size else 0.0
 
 
 def _is_number(token: str) -> bool:
@@ -150,51 +185,50 @@ def iter_records(
     stats = stats if stats is not None else ReadStats()
     last_t_ns: int | None = None
     last_ts_text = ""
-    with open_binary(path) as f:
-        for line_no, raw in enumerate(f, start=1):
-            try:
-                text = raw.decode("ascii")
-            except UnicodeDecodeError:
-                err = InputError(path, "line is not ASCII text", line_no)
-                if not skip_bad_lines:
-                    raise err from None
-                stats.skip(err)
-                continue
-            if not text.strip():
-                continue
-            try:
-                kind, v, ts_text = _parse_line(path, text, line_no)
-                t_ns = round(float(v[-1]) * 1e9)
-                if last_t_ns is not None and t_ns < last_t_ns:
-                    raise InputError(
-                        path,
-                        f"timestamp goes backwards: {ts_text} s after {last_ts_text} s",
-                        line_no,
-                    )
-            except InputError as err:
-                if not skip_bad_lines:
-                    raise
-                stats.skip(err)
-                continue
-            last_t_ns = t_ns
-            last_ts_text = ts_text
-            x_m, y_m, theta_rad = v[0] / _CM_PER_M, v[1] / _CM_PER_M, float(v[2])
-            if kind == "O":
-                stats.n_odometry += 1
-                yield OdometryRecord(t_ns, float(x_m), float(y_m), theta_rad, line_no)
-            else:
-                stats.n_laser += 1
-                yield LaserRecord(
-                    t_ns=t_ns,
-                    x_m=float(x_m),
-                    y_m=float(y_m),
-                    theta_rad=theta_rad,
-                    laser_x_m=float(v[3] / _CM_PER_M),
-                    laser_y_m=float(v[4] / _CM_PER_M),
-                    laser_theta_rad=float(v[5]),
-                    ranges_m=(v[6 : 6 + N_BEAMS] / _CM_PER_M).astype(np.float32),
-                    line=line_no,
+    for line_no, raw in enumerate(iter_lines(path), start=1):
+        try:
+            text = raw.decode("ascii")
+        except UnicodeDecodeError:
+            err = InputError(path, "line is not ASCII text", line_no)
+            if not skip_bad_lines:
+                raise err from None
+            stats.skip(err)
+            continue
+        if not text.strip():
+            continue
+        try:
+            kind, v, ts_text = _parse_line(path, text, line_no)
+            t_ns = round(float(v[-1]) * 1e9)
+            if last_t_ns is not None and t_ns < last_t_ns:
+                raise InputError(
+                    path,
+                    f"timestamp goes backwards: {ts_text} s after {last_ts_text} s",
+                    line_no,
                 )
+        except InputError as err:
+            if not skip_bad_lines:
+                raise
+            stats.skip(err)
+            continue
+        last_t_ns = t_ns
+        last_ts_text = ts_text
+        x_m, y_m, theta_rad = v[0] / _CM_PER_M, v[1] / _CM_PER_M, float(v[2])
+        if kind == "O":
+            stats.n_odometry += 1
+            yield OdometryRecord(t_ns, float(x_m), float(y_m), theta_rad, line_no)
+        else:
+            stats.n_laser += 1
+            yield LaserRecord(
+                t_ns=t_ns,
+                x_m=float(x_m),
+                y_m=float(y_m),
+                theta_rad=theta_rad,
+                laser_x_m=float(v[3] / _CM_PER_M),
+                laser_y_m=float(v[4] / _CM_PER_M),
+                laser_theta_rad=float(v[5]),
+                ranges_m=_ranges_m(v[6 : 6 + N_BEAMS]),
+                line=line_no,
+            )
 
 
 @dataclass(frozen=True)
@@ -222,13 +256,17 @@ class LogSummary:
 
 
 def summarize_log(path: str | os.PathLike[str], *, skip_bad_lines: bool = False) -> LogSummary:
-    """Stream the log once: counts, the largest range reading and the laser offset's spread."""
+    """Stream the log once: counts, the largest range reading and the laser offset's spread.
+
+    The largest reading is the log's max range (the course logs declare none); max readings
+    beyond ``MAX_RANGE_M`` (read as +inf) do not count.
+    """
     stats = ReadStats()
     range_max_m = 0.0
     offsets: list[tuple[float, float, float]] = []
     for rec in iter_records(path, skip_bad_lines=skip_bad_lines, stats=stats):
         if isinstance(rec, LaserRecord):
-            range_max_m = max(range_max_m, float(rec.ranges_m.max()))
+            range_max_m = max(range_max_m, finite_max_m(rec.ranges_m))
             offsets.append(rec.laser_offset())
     arr = np.array(offsets, dtype=np.float64).reshape(-1, 3)
     if len(arr):
@@ -252,9 +290,9 @@ def summarize_log(path: str | os.PathLike[str], *, skip_bad_lines: bool = False)
 
 
 def max_range_reading_m(path: str | os.PathLike[str], *, skip_bad_lines: bool = False) -> float:
-    """Return the largest range reading in the log, in metres (0.0 if it has no scans)."""
+    """Return the largest finite range reading in the log, in metres (0.0 if it has no scans)."""
     best = 0.0
     for rec in iter_records(path, skip_bad_lines=skip_bad_lines):
         if isinstance(rec, LaserRecord):
-            best = max(best, float(rec.ranges_m.max()))
+            best = max(best, finite_max_m(rec.ranges_m))
     return best

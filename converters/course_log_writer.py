@@ -26,10 +26,12 @@ import numpy as np
 
 from converters.atomic import atomic_path
 from converters.course_log import LaserRecord, OdometryRecord, Record
+from converters.limits import MAX_RANGE_M
 from mcl.geometry import compose
 from mcl.sim.simulate import SimulatedLog
 
 _CM_PER_M = 100.0
+_NO_RETURN_M = 1000.0  # written for a max reading beyond MAX_RANGE_M; read back as +inf
 
 
 @dataclass(frozen=True)
@@ -59,8 +61,9 @@ def _pose_text(x_m: float, y_m: float, theta_rad: float) -> str:
 def format_ranges(ranges_m: np.ndarray) -> str:
     """Return the ranges (B,) (m) as space-separated centimetres (whole cm as integers)."""
     r = np.asarray(ranges_m, dtype=np.float32).astype(np.float64)
-    if not np.all(np.isfinite(r)) or np.any(r < 0):
-        raise ValueError("ranges must be finite and >= 0")
+    if np.any(np.isnan(r)) or np.any(r < 0):
+        raise ValueError("ranges must be >= 0")
+    r = np.where(r > MAX_RANGE_M, _NO_RETURN_M, r)  # a max reading (+inf) reads back as one
     cm = r * _CM_PER_M
     whole = np.round(cm)
     if np.all(np.abs(cm - whole) <= 1e-6 * np.maximum(whole, 1.0)):

@@ -12,6 +12,8 @@ Frame names come from the data: the first ``/odom`` message's ``frame_id`` and
 
 from __future__ import annotations
 
+import contextlib
+import io
 import math
 import os
 import struct
@@ -29,6 +31,14 @@ from numpy.typing import NDArray
 from converters import cdr
 from converters.course_log import LaserRecord, OdometryRecord, Record, wrap_angle_rad
 from converters.errors import InputError
+from converters.limits import (
+    MAX_ABS_POSITION_M,
+    MAX_RESOLUTION_M,
+    MIN_RESOLUTION_M,
+    check_finite_in,
+)
+from converters.mcap_checks import check_poses as _check_poses
+from converters.mcap_checks import check_scan_geometry as _check_scan_geometry
 from mcl.types import F64, I64, OccupancyGrid, OdometrySequence, ScanSequence
 
 Pose2D = tuple[float, float, float]
@@ -120,6 +130,7 @@ class _Scan:
     t_ns: int
     frame: str
     angle_min_rad: float
+    angle_max_rad: float
     angle_increment_rad: float
     range_min_m: float
     range_max_m: float
@@ -168,8 +179,8 @@ def _pose7(p: tuple[float, ...]) -> tuple[Pose2D, bool]:
 def _fast_scan(data: bytes) -> _Scan:
     r = cdr.CdrReader(data)
     t_ns, frame = r.time_ns(), r.string()
-    amin, _amax, inc, _ti, _st, rmin, rmax = r.unpack(cdr.SCAN_FIELDS, 4)
-    return _Scan(t_ns, _frame(frame), amin, inc, rmin, rmax, r.array("<f4", 4))
+    amin, amax, inc, _ti, _st, rmin, rmax = r.unpack(cdr.SCAN_FIELDS, 4)
+    return _Scan(t_ns, _frame(frame), amin, amax, inc, rmin, rmax, r.array("<f4", 4))
 
 
 def _fast_odom(data: bytes) -> _Odom:
@@ -213,6 +224,7 @@ def _generic(kind: str, msg: Any) -> Any:
             _stamp_ns(msg.header),
             _frame(msg.header.frame_id),
             float(msg.angle_min),
+            float(msg.angle_max),
             float(msg.angle_increment),
             float(msg.range_min),
             float(msg.range_max),
@@ -265,7 +277,8 @@ def _decoder(
     mcap_ros2 decoder takes seconds per log); anything else goes through mcap_ros2.
     """
     schema_name = schema.name.replace("/msg/", "/") if schema is not None else ""
-    generic = factory.decoder_for(channel.message_encoding, schema)
+    with contextlib.redirect_stderr(io.StringIO()):  # the schema parser prints its errors
+        generic = factory.decoder_for(channel.message_encoding, schema)
     standard, fast = _FAST[kind]
     if channel.message_encoding == "cdr" and schema_name == standard.replace("/msg/", "/"):
 
@@ -320,10 +333,27 @@ def _collect(
     return got
 
 
+def _one_line(exc: BaseException) -> str:
+    """Return an exception's message on one line, at most 200 characters."""
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    return text[:200]
+
+
 def _grid(m: _Map) -> OccupancyGrid:
     """Convert a nav_msgs/OccupancyGrid to an OccupancyGrid indexed [ix, iy]."""
+    if m.width * m.height == 0:
+        raise ValueError(f"map is empty ({m.width} x {m.height} cells)")
     if m.data.size != m.width * m.height:
         raise ValueError(f"map has {m.data.size} cells, expected {m.width} x {m.height}")
+    if not check_finite_in(m.resolution_m, MIN_RESOLUTION_M, MAX_RESOLUTION_M):
+        raise ValueError(
+            f"resolution {m.resolution_m:g} m is outside [{MIN_RESOLUTION_M:g}, "
+            f"{MAX_RESOLUTION_M:g}] m"
+        )
+    if not all(math.isfinite(v) for v in m.origin) or max(map(abs, m.origin[:2])) > (
+        MAX_ABS_POSITION_M
+    ):
+        raise ValueError(f"origin {m.origin[:2]} is not finite or beyond {MAX_ABS_POSITION_M:g} m")
     (ox, oy, oyaw), _ = _pose7(m.origin)
     if abs(oyaw) > 1e-9:
         raise ValueError("rotated map origins are not supported")
@@ -366,8 +396,14 @@ def read_mcap(
             name = str(getattr(source, "name", "<stream>"))
         try:
             got = _collect(name, stream, scan_topic, odom_topic, map_topic)
+        except (InputError, MemoryError):
+            raise
         except (McapError, EOFError, ValueError, KeyError, IndexError, struct.error) as exc:
-            raise InputError(name, f"not a readable MCAP: {exc}") from None
+            raise InputError(name, f"not a readable MCAP: {_one_line(exc)}") from None
+        except Exception as exc:  # any decoder failure (zstd, lz4, CDR) is a damaged file
+            raise InputError(
+                name, f"not a readable MCAP: {type(exc).__name__}: {_one_line(exc)}"
+            ) from None
     if not got.scans:
         raise _missing(name, scan_topic, got.topics)
     if not got.odom:
@@ -389,8 +425,10 @@ def _assemble(name: str, got: _Collected, grid: OccupancyGrid | None) -> McapLog
     order = np.argsort(odom_t, kind="stable")
     odom_t, odom_pose = odom_t[order], odom_pose[order]
 
+    _check_poses(name, "odometry", odom_pose)
     got.scans.sort(key=lambda m: m.t_ns)
     first = got.scans[0]
+    _check_scan_geometry(name, first)
     laser_frame = first.frame
     n_beams = len(first.ranges_m)
     angle_min, increment = first.angle_min_rad, first.angle_increment_rad
@@ -400,6 +438,8 @@ def _assemble(name: str, got: _Collected, grid: OccupancyGrid | None) -> McapLog
             raise InputError(name, "scans differ in beam count or angle_min; not supported")
         if m.frame != laser_frame:
             raise InputError(name, "scans come from more than one frame; not supported")
+        if m.range_max_m != range_max:
+            _check_scan_geometry(name, m)
         range_max = max(range_max, m.range_max_m)
 
     base_tf = got.tf_dynamic.get((odom_frame, base_frame), {})
@@ -414,6 +454,9 @@ def _assemble(name: str, got: _Collected, grid: OccupancyGrid | None) -> McapLog
     else:
         static_offset, offset_source = _IDENTITY, "identity"
 
+    for tf_poses in got.tf_dynamic.values():
+        _check_poses(name, "/tf", np.array(list(tf_poses.values()), dtype=np.float64))
+    _check_poses(name, "/tf_static", np.array([p for _, p, _ in got.tf_static.values()]))
     stamps = np.array([m.t_ns for m in got.scans], dtype=np.int64)
     ranges = np.array([m.ranges_m for m in got.scans], dtype=np.float32).reshape(-1, n_beams)
     has_tf = np.array([int(t) in base_tf for t in stamps], dtype=bool)

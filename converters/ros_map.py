@@ -21,6 +21,13 @@ from numpy.typing import NDArray
 
 from converters.atomic import atomic_path
 from converters.errors import InputError
+from converters.limits import (
+    MAX_ABS_POSITION_M,
+    MAX_MAP_CELLS,
+    MAX_RESOLUTION_M,
+    MIN_RESOLUTION_M,
+    check_finite_in,
+)
 from mcl.types import OccupancyGrid
 
 _REQUIRED = ("image", "resolution", "origin")
@@ -32,6 +39,8 @@ def _parse_yaml(path: Path) -> dict[str, str]:
         text = path.read_text()
     except UnicodeDecodeError:
         raise InputError(path, "map YAML is not text") from None
+    except IsADirectoryError:
+        raise InputError(path, "map YAML is a directory, not a file") from None
     out: dict[str, str] = {}
     for line_no, raw in enumerate(text.splitlines(), start=1):
         line = raw.split("#", 1)[0].strip()
@@ -65,7 +74,11 @@ def _origin(path: Path, text: str) -> tuple[float, float, float]:
     try:
         x, y, yaw = (float(p) for p in parts)
     except ValueError:
-        raise InputError(path, f"origin must be [x, y, yaw], got {text!r}") from None
+        raise InputError(path, f"origin must be [x, y, yaw], got {text[:60]!r}") from None
+    if not all(check_finite_in(v, -MAX_ABS_POSITION_M, MAX_ABS_POSITION_M) for v in (x, y, yaw)):
+        raise InputError(
+            path, f"origin [{x:g}, {y:g}, {yaw:g}] is not finite or beyond {MAX_ABS_POSITION_M:g} m"
+        )
     return x, y, yaw
 
 
@@ -75,6 +88,10 @@ def read_pgm(path: Path) -> NDArray[np.uint8]:
         data = path.read_bytes()
     except FileNotFoundError:
         raise InputError(path, "map image: no such file") from None
+    except IsADirectoryError:
+        raise InputError(path, "map image is a directory, not a file") from None
+    except OSError as exc:
+        raise InputError(path, f"map image: cannot read: {exc.strerror or exc}") from None
     tokens: list[bytes] = []
     pos = 0
     while len(tokens) < 4:
@@ -93,8 +110,11 @@ def read_pgm(path: Path) -> NDArray[np.uint8]:
     if width <= 0 or height <= 0 or not 0 < maxval < 256:
         raise InputError(path, f"unsupported PGM: {width}x{height}, maxval {maxval} (need 8 bit)")
     n = width * height
+    if n > MAX_MAP_CELLS:
+        raise InputError(path, f"PGM of {width}x{height} pixels is too large")
     if magic == b"P5":
-        pixels = np.frombuffer(data, dtype=np.uint8, count=-1, offset=pos + 1)
+        body = data[pos + 1 :]
+        pixels = np.frombuffer(body, dtype=np.uint8)
         if pixels.size < n:
             raise InputError(path, f"PGM has {pixels.size} pixels, expected {n}")
         pixels = pixels[:n]
@@ -110,22 +130,39 @@ def read_pgm(path: Path) -> NDArray[np.uint8]:
     return pixels.astype(np.uint8).reshape(height, width)
 
 
+def check_has_free_cell(
+    path: object, occupancy: NDArray[np.float64], unknown: NDArray[np.bool_]
+) -> None:
+    """Raise InputError unless some known cell is more likely free than occupied."""
+    if not ((occupancy < 0.5) & ~unknown).any():
+        raise InputError(path, "the map has no free cell (every cell is occupied or unknown)")
+
+
 def read_ros_map(yaml_path: str | os.PathLike[str]) -> OccupancyGrid:
     """Read a ROS map_server map (YAML + PGM) into an OccupancyGrid indexed [ix, iy]."""
     path = Path(yaml_path)
     fields = _parse_yaml(path)
     resolution = _number(path, fields, "resolution")
-    if not resolution > 0:
-        raise InputError(path, f"resolution must be positive, got {resolution}")
+    if not check_finite_in(resolution, MIN_RESOLUTION_M, MAX_RESOLUTION_M):
+        raise InputError(
+            path,
+            f"resolution {resolution:g} m is outside [{MIN_RESOLUTION_M:g}, "
+            f"{MAX_RESOLUTION_M:g}] m",
+        )
     x0, y0, yaw = _origin(path, fields["origin"])
     if yaw != 0.0:
         raise InputError(path, f"origin yaw {yaw} is not supported (only 0)")
     negate = fields.get("negate", "0").lower() in ("1", "true", "yes")
     occupied_thresh = _number(path, fields, "occupied_thresh", 0.65)
     free_thresh = _number(path, fields, "free_thresh", 0.196)
+    for key, value in (("occupied_thresh", occupied_thresh), ("free_thresh", free_thresh)):
+        if not check_finite_in(value, 0.0, 1.0):
+            raise InputError(path, f"{key} {value:g} is outside [0, 1]")
     mode = fields.get("mode", "trinary")
     if mode not in ("trinary", "scale"):
         raise InputError(path, f"mode {mode!r} is not supported (trinary or scale)")
+    if not fields["image"]:
+        raise InputError(path, "image is empty")
     pixels = read_pgm(path.parent / fields["image"])
     v = pixels.astype(np.float64)
     p = v / 255.0 if negate else (255.0 - v) / 255.0
@@ -139,6 +176,7 @@ def read_ros_map(yaml_path: str | os.PathLike[str]) -> OccupancyGrid:
         scaled = np.clip((p - free_thresh) / span, 0.0, 1.0) if span > 0 else p
         occupancy = np.where(occupied, 1.0, np.where(free, 0.0, scaled))
     occupancy = np.where(unknown, 1.0, occupancy)
+    check_has_free_cell(path, occupancy, unknown)
     # image rows run from the top (max y) down; columns are x: [row, col] -> [ix, iy]
     return OccupancyGrid(
         occupancy=np.ascontiguousarray(occupancy[::-1].T),

@@ -42,8 +42,16 @@ class FilterConfig:
         "(Table 6.3).",
     )  # fmt: skip
     ray_caster: str = param(
-        "table", 'Ray caster for the beam model: "exact", "bresenham", "marching", "table". '
-        '"table" looks ranges up in a precomputed range table (fastest).',
+        "auto", 'Ray caster for the beam model: "auto", "exact", "bresenham", "marching", '
+        '"table", "cddt", "pcddt". "table" looks ranges up in a precomputed range table '
+        '(fastest); "cddt"/"pcddt" search a compressed directional distance transform '
+        '(small on large maps); "auto" picks the range table if it fits '
+        "ray_caster_memory_mb, else the PCDDT, else exact.",
+        source="Walsh and Karaman 2018 (CDDT)",
+    )  # fmt: skip
+    ray_caster_memory_mb: float = param(
+        256.0, 'Memory budget of the ray caster\'s map arrays; "auto" builds nothing larger.',
+        unit="MB (1e6 bytes), > 0",
     )  # fmt: skip
     occupied_threshold: float = param(
         0.35, "P(occupied) at or above which a map cell stops a ray and counts as an obstacle "
@@ -110,8 +118,18 @@ class FilterConfig:
             raise ValueError(f"n_particles must be >= 1, got {self.n_particles}")
         if self.resampler not in RESAMPLERS:
             raise ValueError(f"unknown resampler {self.resampler!r}; known: {sorted(RESAMPLERS)}")
+        if not 0.0 < self.ray_caster_memory_mb < float("inf"):
+            raise ValueError(f"ray_caster_memory_mb must be > 0, got {self.ray_caster_memory_mb}")
         _check_ratio("resample_ess_fraction", self.resample_ess_fraction)
         _check_ratio("adaptive_tempering_ess_ratio", self.adaptive_tempering_ess_ratio)
+        for name in ("occupied_threshold", "init_max_occupancy"):
+            value = getattr(self, name)
+            if not 0.0 < value <= 1.0:
+                raise ValueError(f"{name} must be a probability in (0, 1], got {value!r}")
+        if self.resample_every_n < 1:
+            raise ValueError(f"resample_every_n must be >= 1, got {self.resample_every_n}")
+        if not 0.0 < self.agreement_tolerance_m < float("inf"):
+            raise ValueError(f"agreement_tolerance_m must be > 0, got {self.agreement_tolerance_m}")
 
     def policy(self) -> ResamplePolicy:
         """Return the resample policy these settings describe."""

@@ -223,9 +223,7 @@ class ParticleFilter:
             parents = np.full(n_labels, -1, dtype=np.int64)
         self.genealogy.append(GenealogyStep(self.n_scans, means, cw, parents))
 
-    def _resample(
-        self, p: Particles, w: F64, labels: I64, n_labels: int, s: _Signals
-    ) -> Particles:
+    def _resample(self, p: Particles, w: F64, labels: I64, n_labels: int, s: _Signals) -> Particles:
         """Return the resampled particles; count the injected and kept into ``s``.
 
         ``labels`` (N,) and ``n_labels`` are the estimator's clusters of ``p`` (cluster_labels).

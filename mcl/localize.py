@@ -19,10 +19,11 @@ from mcl.filter import ParticleFilter
 from mcl.initialization import FreeSpace, init_gaussian
 from mcl.offline.best_path import best_smoothed_path, path_scorer
 from mcl.particles import Particles
+from mcl.raycast.cddt import Cddt, build_cddt
 from mcl.raycast.distance import distance_transform_m
 from mcl.raycast.ray_map import prepare_ray_map
-from mcl.raycast.registry import make_caster
-from mcl.raycast.table import RangeTable, range_table_for_scan
+from mcl.raycast.registry import AUTO, choose_caster, make_caster, table_nbytes
+from mcl.raycast.table import RangeTable, range_table_for_scan, table_settings
 from mcl.run import RunResult, StepCallback, run_steps
 from mcl.sensors.beam_model import Admissible, BeamModel
 from mcl.sensors.likelihood_field import LikelihoodFieldModel
@@ -35,6 +36,7 @@ __all__ = [
     "geometry_of",
     "make_sensor",
     "prepare_map",
+    "resolve_ray_caster",
     "run_filter",
 ]
 
@@ -48,15 +50,47 @@ class PreparedMap:
     agreement: AgreementMap
     admissible: Admissible
     range_table: RangeTable | None
+    cddt: Cddt | None = None
+    ray_caster: str = ""  # the caster "auto" resolved to ("": resolved when the sensor is made)
+
+
+def resolve_ray_caster(
+    grid: OccupancyGrid, config: FilterConfig, angle_increment_rad: float
+) -> tuple[str, str]:
+    """Return (caster name, reason): ``config.ray_caster``, or what "auto" picks for the map.
+
+    "auto" (mcl.raycast.registry.choose_caster): the range table of the scan layout if it
+    fits ``config.ray_caster_memory_mb``, else the PCDDT, else exact traversal. A configured
+    "table" that does not fit the budget raises ValueError (it is never built).
+    """
+    n_angles, _ = table_settings(angle_increment_rad, 1.0)
+    n_free = int(np.count_nonzero(grid.free_mask(config.occupied_threshold)))
+    if config.ray_caster == "table":
+        nbytes = table_nbytes(n_free, n_angles, grid.occupancy.shape)
+        if nbytes > config.ray_caster_memory_mb * 1e6:
+            raise ValueError(
+                f"the range table of this map would take {nbytes / 1e6:.0f} MB, more than "
+                f"ray_caster_memory_mb = {config.ray_caster_memory_mb:g}: raise that budget, or "
+                'set ray_caster = "auto" (or "pcddt")'
+            )
+    if config.ray_caster != AUTO:
+        return config.ray_caster, "configured"
+    occupied = np.ascontiguousarray(grid.occupied_mask(config.occupied_threshold), np.uint8)
+    return choose_caster(occupied, n_free, n_angles, config.ray_caster_memory_mb)
 
 
 def prepare_map(
-    grid: OccupancyGrid, config: FilterConfig, range_table: RangeTable | None = None
+    grid: OccupancyGrid,
+    config: FilterConfig,
+    range_table: RangeTable | None = None,
+    cddt: Cddt | None = None,
+    ray_caster: str = "",
 ) -> PreparedMap:
     """Return the free space, obstacle distance map and (given) range table for ``grid``.
 
-    Without ``range_table`` the "table" ray caster builds its table in memory when the sensor
-    is made (the pipeline passes one from its disk cache).
+    Without ``range_table`` (or ``cddt``) the "table" ("cddt", "pcddt") ray caster builds it
+    in memory when the sensor is made (the pipeline passes one from its disk cache).
+    ``ray_caster``: the caster "auto" resolved to, when the caller resolved it.
     """
     ray_map = prepare_ray_map(grid, config.occupied_threshold)
     dist = distance_transform_m(ray_map.occupied, grid.resolution_m)
@@ -70,17 +104,19 @@ def prepare_map(
         np.ascontiguousarray(grid.free_mask(max_occ), dtype=np.uint8), grid.resolution_m,
         grid.origin_x_m, grid.origin_y_m,
     )  # fmt: skip
-    return PreparedMap(grid, free, agreement, admissible, range_table)
+    return PreparedMap(grid, free, agreement, admissible, range_table, cddt, ray_caster)
 
 
 def make_sensor(pm: PreparedMap, config: FilterConfig, geometry: ScanGeometry) -> SensorModel:
     """Return the configured sensor model bound to the map.
 
     The "table" ray caster uses the prepared range table, or builds one in memory for the
-    scan layout (mcl.raycast.table.range_table_for_scan) when the map has none.
+    scan layout (mcl.raycast.table.range_table_for_scan) when the map has none; likewise
+    "cddt" / "pcddt" with the prepared CDDT. "auto" resolves as ``resolve_ray_caster``.
     """
     if config.sensor_model == "beam":
-        if config.ray_caster == "table":
+        name = pm.ray_caster or resolve_ray_caster(pm.grid, config, geometry.angle_increment_rad)[0]
+        if name == "table":
             table = pm.range_table
             if table is None:
                 table = range_table_for_scan(
@@ -88,9 +124,15 @@ def make_sensor(pm: PreparedMap, config: FilterConfig, geometry: ScanGeometry) -
                     config.occupied_threshold,
                 )  # fmt: skip
             return BeamModel(config.beam, geometry, pm.admissible, range_table=table)
-        caster = make_caster(
-            config.ray_caster, pm.grid, occupied_threshold=config.occupied_threshold
-        )
+        if name in ("cddt", "pcddt"):
+            cddt = pm.cddt
+            if cddt is None or cddt.pruned != (name == "pcddt"):
+                n_angles, _ = table_settings(geometry.angle_increment_rad, geometry.range_max_m)
+                ray_map = prepare_ray_map(pm.grid, config.occupied_threshold)
+                cddt = build_cddt(ray_map, n_angles, pruned=name == "pcddt")
+            caster = make_caster(name, cddt=cddt)
+            return BeamModel(config.beam, geometry, pm.admissible, caster=caster)
+        caster = make_caster(name, pm.grid, occupied_threshold=config.occupied_threshold)
         return BeamModel(config.beam, geometry, pm.admissible, caster=caster)
     if config.sensor_model == "likelihood_field":
         a = pm.agreement

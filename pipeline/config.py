@@ -3,7 +3,8 @@
 A config file has one table per level of FilterConfig: ``[filter]`` for its own fields and one
 table per nested settings dataclass (``[motion]``, ``[beam]``, ``[likelihood_field]``,
 ``[estimator]``, ...). A file may set any subset of the keys; the others keep their defaults.
-Unknown tables or keys, and values of the wrong type, raise InputError naming the file and key.
+Unknown tables or keys, values of the wrong type, non-finite numbers (inf, nan) and values
+outside a setting's documented range raise InputError naming the file and key, before any work.
 TOML has no null: a setting that can be off (None) is written ``false``.
 
 The shipped ``pipeline/default_config.toml`` is generated from the dataclass defaults by
@@ -266,6 +267,8 @@ def _convert(source: object, section: str, key: str, hint: Any, value: Any) -> A
         raise InputError(
             source, f"{where}: expected {_type_name(hint)}, got {type(value).__name__} {value!r}"
         )
+    if base is float and not math.isfinite(out):
+        raise InputError(source, f"{where}: must be a finite number, got {out!r}")
     allowed = choices().get((section, key))
     if allowed is not None and out not in allowed:
         raise InputError(source, f"{where}: {out!r} is not one of {', '.join(allowed)}")

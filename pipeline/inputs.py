@@ -118,7 +118,10 @@ def load_input(
         log_path, map_file = resolve_log_and_map(spec, map_path)
         mcap_path = workdir / f"{input_stem(log_path)}.mcap"
         convert_log(log_path, map_file, mcap_path)
-        log = read_mcap(mcap_path, require_map=True)
+        try:
+            log = read_mcap(mcap_path, require_map=True)
+        except InputError as exc:  # name the user's log, not the temporary conversion
+            raise InputError(log_path, exc.problem) from None
         assert log.grid is not None
         grid = log.grid
     return LoadedInput(

@@ -22,12 +22,13 @@ from typing import Any
 
 import numpy as np
 
-from converters.atomic import atomic_path
+from converters.atomic import StagedOutputs, atomic_path, check_output_paths
 from converters.errors import InputError
 from mcl.estimation.estimate import Estimate
 from mcl.landmarks.filter import LandmarkConfig, LandmarkFilter, LandmarkRunResult
 from mcl.landmarks.map import LandmarkMap, LandmarkSequence
 from pipeline.progress import Progress
+from pipeline.resources import check_particle_memory
 from pipeline.run import DEFAULT_MAX_RECORDED_PARTICLES, default_recording_path
 
 LOCALIZED_MIN_AGREEMENT = 0.8
@@ -218,6 +219,21 @@ def run_landmarks(options: LandmarkRunOptions, progress: Progress | None = None)
     cfg = effective_landmark_config(options)
     if options.max_recorded_particles < 1:
         raise InputError("--max-recorded-particles", "must be >= 1")
+    if options.seed < 0:
+        raise InputError("--seed", f"must be >= 0, got {options.seed}")
+    check_particle_memory(cfg.n_particles)
+    name = input_stem(options.input)
+    targets = {
+        "recording": (options.output or default_recording_path(name)) if options.record else None,
+        "trajectory": options.trajectory,
+        "summary": options.summary_json,
+    }
+    flags = {"recording": "-o", "trajectory": "--trajectory", "summary": "--summary-json"}
+    wanted = {k: p for k, p in targets.items() if p is not None}
+    check_output_paths(  # before any work
+        {flags[k]: p for k, p in wanted.items()},
+        (options.input, options.map_path),
+    )
     seconds: dict[str, float] = {}
     report("load", 0, 1)
     t = time.perf_counter()
@@ -245,39 +261,41 @@ def run_landmarks(options: LandmarkRunOptions, progress: Progress | None = None)
     pose0 = np.asarray(options.initial_pose, float) if options.initial_pose is not None else None
     result = run_landmark_filter(seq, lmap, cfg, options.seed, initial_pose=pose0, on_step=on_step)
     seconds["filter"] = time.perf_counter() - t
-    name = input_stem(options.input)
-    outputs: dict[str, str] = {}
-    if options.record:
-        from recordings.landmarks import LandmarkRecordingInfo, write_landmark_recording
+    with StagedOutputs(wanted) as staged:  # all outputs replace their targets at the end
+        outputs: dict[str, str] = {}
+        if options.record:
+            from recordings.landmarks import LandmarkRecordingInfo, write_landmark_recording
 
-        report("write", 0, 1)
-        t = time.perf_counter()
-        out = options.output or default_recording_path(name)
-        pre = _summary(name, str(options.input), lmap, seq, cfg, options.seed, result, {}, {})
-        info = LandmarkRecordingInfo(
-            name=name, source=str(options.input), seed=options.seed,
-            parameters=_parameters(cfg), results=_results(pre),
-        )  # fmt: skip
-        write_landmark_recording(
-            out, lmap=lmap, seq=seq, result=result, info=info, particles=history
+            report("write", 0, 1)
+            t = time.perf_counter()
+            pre = _summary(name, str(options.input), lmap, seq, cfg, options.seed, result, {}, {})
+            info = LandmarkRecordingInfo(
+                name=name, source=str(options.input), seed=options.seed,
+                parameters=_parameters(cfg), results=_results(pre),
+            )  # fmt: skip
+            write_landmark_recording(
+                staged.temp("recording"), lmap=lmap, seq=seq, result=result, info=info,
+                particles=history,
+            )  # fmt: skip
+            outputs["recording"] = str(staged.targets["recording"])
+            seconds["recording"] = time.perf_counter() - t
+            report("write", 1, 1)
+        if options.trajectory is not None:
+            from pipeline.trajectory import write_tum
+
+            write_tum(staged.temp("trajectory"), result.run.t_ns, result.run.pose)
+            outputs["trajectory"] = str(options.trajectory)
+        if options.summary_json is not None:
+            outputs["summary"] = str(options.summary_json)
+        seconds["wall"] = time.perf_counter() - wall
+        summary = _summary(
+            name, str(options.input), lmap, seq, cfg, options.seed, result, seconds, outputs
         )
-        outputs["recording"] = str(out)
-        seconds["recording"] = time.perf_counter() - t
-        report("write", 1, 1)
-    if options.trajectory is not None:
-        from pipeline.trajectory import write_tum
-
-        outputs["trajectory"] = str(write_tum(options.trajectory, result.run.t_ns, result.run.pose))
-    if options.summary_json is not None:
-        outputs["summary"] = str(options.summary_json)
-    seconds["wall"] = time.perf_counter() - wall
-    summary = _summary(
-        name, str(options.input), lmap, seq, cfg, options.seed, result, seconds, outputs
-    )
-    if options.summary_json is not None:
-        with atomic_path(options.summary_json) as tmp:
-            text = json.dumps(summary.to_json(), indent=2, allow_nan=False) + "\n"
-            tmp.write_text(text, encoding="utf-8")
+        if options.summary_json is not None:
+            with atomic_path(staged.temp("summary")) as tmp:
+                text = json.dumps(summary.to_json(), indent=2, allow_nan=False) + "\n"
+                tmp.write_text(text, encoding="utf-8")
+        staged.commit()
     return LandmarkOutcome(lmap, seq, cfg, result, summary)
 
 

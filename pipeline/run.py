@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from converters.atomic import atomic_path
+from converters.atomic import StagedOutputs, atomic_path, check_output_paths
 from converters.errors import InputError
 from mcl.config import FilterConfig
 from mcl.estimation.estimate import Estimate
@@ -32,6 +32,7 @@ from mcl.run import RunResult
 from mcl.types import OccupancyGrid, ScanSequence
 from pipeline.inputs import LoadedInput, load_input
 from pipeline.progress import Progress
+from pipeline.resources import check_memory
 from pipeline.summary import build_summary, localization_verdict, summary_line
 
 __all__ = [
@@ -51,6 +52,7 @@ ESTIMATES = ("smoothed", "online")
 _TABLE_MAX_RANGE_M = 655.0  # uint16 centimetres
 
 if TYPE_CHECKING:
+    from recordings.live import LiveStream
     from recordings.particles import ParticleHistory
 
 
@@ -60,7 +62,8 @@ class RunOptions:
 
     ``estimate``: "smoothed", the offline estimate (the most likely ancestral path of a final
     hypothesis), or "online", the filter's heaviest cluster at each scan. ``config`` (for
-    programmatic callers) is used instead of ``config_path``.
+    programmatic callers) is used instead of ``config_path``. ``live``: also stream the run
+    while it is processed to a new viewer ("spawn") or to a running one (its URL).
     """
 
     input: str = DEFAULT_LOG
@@ -82,6 +85,7 @@ class RunOptions:
     cache_dir: Path | None = None
     config: FilterConfig | None = None
     estimate: str = "smoothed"
+    live: str | None = None
 
     def __post_init__(self) -> None:
         if self.estimate not in ESTIMATES:
@@ -150,26 +154,36 @@ def _write_json(path: Path, data: dict[str, Any]) -> Path:
 def prepare(
     grid: OccupancyGrid, scans: ScanSequence, cfg: FilterConfig, cache_dir: Path | None = None
 ) -> PreparedMap:
-    """Return ``mcl.localize.prepare_map`` of the grid, with the disk-cached range table if the
-    config uses the table ray caster."""
-    from mcl.localize import prepare_map
-    from pipeline.cache import load_or_build_range_table
+    """Return ``mcl.localize.prepare_map`` of the grid, with the disk-cached range table (or
+    CDDT) of the ray caster the config names or "auto" picks (``resolve_ray_caster``)."""
+    from mcl.localize import prepare_map, resolve_ray_caster
+    from pipeline.cache import load_or_build_cddt, load_or_build_range_table
 
     table = None
-    if cfg.sensor_model == "beam" and cfg.ray_caster == "table":
+    cddt = None
+    caster = ""
+    if cfg.sensor_model == "beam":
+        caster, _ = resolve_ray_caster(grid, cfg, scans.angle_increment_rad)
         n_angles = max(1, round(2.0 * math.pi / abs(scans.angle_increment_rad)))
-        table = load_or_build_range_table(
-            grid,
-            n_angles=n_angles,
-            max_range_m=min(float(scans.range_max_m), _TABLE_MAX_RANGE_M),
-            occupied_threshold=cfg.occupied_threshold,
-            cache_dir=cache_dir,
-        )
-    return prepare_map(grid, cfg, table)
+        if caster == "table":
+            table = load_or_build_range_table(
+                grid,
+                n_angles=n_angles,
+                max_range_m=min(float(scans.range_max_m), _TABLE_MAX_RANGE_M),
+                occupied_threshold=cfg.occupied_threshold,
+                cache_dir=cache_dir,
+            )
+        elif caster in ("cddt", "pcddt"):
+            cddt = load_or_build_cddt(
+                grid, n_angles, caster == "pcddt", cfg.occupied_threshold, cache_dir
+            )
+    return prepare_map(grid, cfg, table, cddt, caster)
 
 
-def _results_table(cfg: FilterConfig, result: RunResult, filter_s: float) -> dict[str, Any]:
-    """Return the results shown in the recording's text panel."""
+def _results_table(
+    cfg: FilterConfig, result: RunResult, filter_s: float, ray_caster: str = ""
+) -> dict[str, Any]:
+    """Return the results shown in the recording's text panel (``ray_caster``: the one used)."""
     verdict = localization_verdict(result)
     ci = result.converged_index
     table: dict[str, Any] = {
@@ -189,6 +203,9 @@ def _results_table(cfg: FilterConfig, result: RunResult, filter_s: float) -> dic
         "filter time (s)": filter_s,
         "mean compute per scan (ms)": float(result.compute_ms.mean()),
     }
+    if ray_caster:
+        auto = " (auto)" if cfg.ray_caster == "auto" else ""
+        table["ray caster"] = f"{ray_caster}{auto}"
     rs = result.recovery
     if rs is not None and rs.n_challenger.any():
         t_sw = (result.t_ns[rs.switched] - result.t_ns[0]) / 1e9
@@ -199,11 +216,25 @@ def _results_table(cfg: FilterConfig, result: RunResult, filter_s: float) -> dic
     return table
 
 
+def _key_settings(cfg: FilterConfig, options: RunOptions) -> dict[str, Any]:
+    """Return the settings the recording's "Run" panel shows beside the results."""
+    aug = cfg.augmented
+    return {
+        "particles (initial)": cfg.n_particles,
+        "sensor model": cfg.sensor_model,
+        "resampler": cfg.resampler,
+        "KLD-sampling": "on" if cfg.kld.enabled else "off",
+        "augmented MCL": "on" if aug.enabled else "off",
+        "estimate": options.estimate,
+    }
+
+
 def _write_recording(
     out: Path, options: RunOptions, loaded: LoadedInput, cfg: FilterConfig, pm: PreparedMap,
     result: RunResult, history: ParticleHistory | None, filter_s: float,
+    live: LiveStream | None = None,
 ) -> None:  # fmt: skip
-    """Write the run's Rerun recording to ``out``."""
+    """Write the run's Rerun recording to ``out`` (and the offline results to ``live``)."""
     from pipeline.config import render_config
     from recordings.beams import classify_beams
     from recordings.rerun_recording import RecordingInfo, write_recording
@@ -218,12 +249,26 @@ def _write_recording(
         source=str(loaded.source),
         seed=options.seed,
         config_toml=render_config(cfg, title="The configuration of this run."),
-        results=_results_table(cfg, result, filter_s),
+        results=_results_table(cfg, result, filter_s, pm.ray_caster),
+        settings=_key_settings(cfg, options),
     )
     write_recording(
         out, scans=scans, result=result, grid=loaded.grid, beams=beams, info=info,
         particles=history, expected_ranges=options.expected_ranges,
     )  # fmt: skip
+    if live is not None:
+        live.finish(result=result, beams=beams, info=info, expected_ranges=options.expected_ranges)
+
+
+def _open_live(options: RunOptions, loaded: LoadedInput) -> LiveStream | None:
+    """Return the live stream ``options.live`` asks for (None without); it needs the .rrd."""
+    if options.live is None:
+        return None
+    if not options.record:
+        raise InputError("--spawn/--connect", "streams the run's recording: drop --no-recording")
+    from recordings.live import LiveStream
+
+    return LiveStream(options.live, loaded.grid, loaded.scans, loaded.name)
 
 
 def _load(options: RunOptions, workdir: Path) -> LoadedInput:
@@ -253,20 +298,29 @@ def run(options: RunOptions, progress: Progress | None = None) -> RunOutcome:
     cfg = effective_config(options)
     if options.max_recorded_particles < 1:
         raise InputError("--max-recorded-particles", "must be >= 1")
+    if options.seed < 0:
+        raise InputError("--seed", f"must be >= 0, got {options.seed}")
+    check_memory(cfg)
     initial = np.asarray(options.initial_pose, dtype=np.float64) if options.initial_pose else None
     smooth = options.estimate == "smoothed"
-    with _workdir() as workdir:
+    with StagedOutputs({}) as staged, _workdir() as workdir:
         report("load", 0, 1)
         loaded = _load(options, workdir)
         scans = loaded.scans
         timings.load = loaded.seconds
         report("load", 1, 1)
+        staged.targets.update(_output_targets(options, loaded))
+        check_memory(cfg, loaded.grid, scans)
 
         t = time.perf_counter()
         report("prepare", 0, 1)
-        pm = prepare(loaded.grid, scans, cfg, options.cache_dir)
+        try:
+            pm = prepare(loaded.grid, scans, cfg, options.cache_dir)
+        except ValueError as exc:  # e.g. a map with no free cell for these thresholds
+            raise InputError(options.map_path or loaded.source, str(exc)) from None
         timings.prepare = time.perf_counter() - t
 
+        live = _open_live(options, loaded)
         want_particles = options.record or options.mcap_out is not None
         history = ParticleHistory(options.max_recorded_particles) if want_particles else None
         total = len(scans)
@@ -277,6 +331,8 @@ def run(options: RunOptions, progress: Progress | None = None) -> RunOutcome:
             t_hook = time.perf_counter()
             if history is not None:
                 history.add(i, pf)
+            if live is not None:
+                live.step(i, est, pf.last_health, history)
             if i == 0:  # the filter's own setup (sensor model, particles) ends at step 0
                 report("prepare", 1, 1)
                 report("filter", 0, total)
@@ -301,9 +357,10 @@ def run(options: RunOptions, progress: Progress | None = None) -> RunOutcome:
         if options.record:
             t = time.perf_counter()
             report("write", 0, 1)
-            out = options.output or default_recording_path(loaded.name)
-            _write_recording(out, options, loaded, cfg, pm, result, history, timings.filter)
-            outputs["recording"] = out
+            tmp = staged.temp("recording")
+            _write_recording(tmp, options, loaded, cfg, pm, result, history, timings.filter,
+                             live)  # fmt: skip
+            outputs["recording"] = staged.targets["recording"]
             timings.recording = time.perf_counter() - t
             report("write", 1, 1)
 
@@ -311,29 +368,50 @@ def run(options: RunOptions, progress: Progress | None = None) -> RunOutcome:
         if options.trajectory is not None:
             from pipeline.trajectory import write_tum
 
-            outputs["trajectory"] = write_tum(options.trajectory, result.t_ns, result.pose)
+            write_tum(staged.temp("trajectory"), result.t_ns, result.pose)
+            outputs["trajectory"] = options.trajectory
         if options.mcap_out is not None:
             from converters.results_mcap import write_results_mcap
 
             write_results_mcap(
-                loaded.mcap_path, options.mcap_out, result, scans.odom,
+                loaded.mcap_path, staged.temp("mcap"), result, scans.odom,
                 odom_frame=loaded.log.odom_frame, particles=history,
             )  # fmt: skip
             outputs["mcap"] = options.mcap_out
         timings.outputs = time.perf_counter() - t
-    timings.wall = time.perf_counter() - wall_start
-    if options.summary_json is not None:
-        outputs["summary"] = options.summary_json
-    summary = build_summary(loaded, cfg, options.seed, result, timings, outputs)
-    summary["estimate"] = options.estimate
-    online_pose = result.online_pose if result.online_pose is not None else result.pose
-    keys = ("localized", "n_jumps", "max_jump_m", "scan_agreement_median_last80")
-    summary["online"] = {k: online_verdict[k] for k in keys}
-    final_online = [float(v) for v in online_pose[-1]] if len(online_pose) else []
-    summary["online"]["final_pose"] = final_online
-    if options.summary_json is not None:
-        _write_json(options.summary_json, summary)
+        timings.wall = time.perf_counter() - wall_start
+        if options.summary_json is not None:
+            outputs["summary"] = options.summary_json
+        summary = build_summary(loaded, cfg, options.seed, result, timings, outputs)
+        summary["ray_caster_used"] = pm.ray_caster or None
+        summary["estimate"] = options.estimate
+        online_pose = result.online_pose if result.online_pose is not None else result.pose
+        keys = ("localized", "n_jumps", "max_jump_m", "scan_agreement_median_last80")
+        summary["online"] = {k: online_verdict[k] for k in keys}
+        final_online = [float(v) for v in online_pose[-1]] if len(online_pose) else []
+        summary["online"]["final_pose"] = final_online
+        if options.summary_json is not None:
+            _write_json(staged.temp("summary"), summary)
+        staged.commit()  # every output is complete: all of them replace their targets now
     return RunOutcome(loaded, cfg, result, summary, timings, outputs)
+
+
+def _output_targets(options: RunOptions, loaded: LoadedInput) -> dict[str, Path]:
+    """Return the run's output paths by kind, each checked before the filter starts."""
+    targets: dict[str, Path | None] = {
+        "recording": (options.output or default_recording_path(loaded.name))
+        if options.record
+        else None,
+        "trajectory": options.trajectory,
+        "mcap": options.mcap_out,
+        "summary": options.summary_json,
+    }
+    flags = {"recording": "-o", "trajectory": "--trajectory", "mcap": "--mcap-out",
+             "summary": "--summary-json"}  # fmt: skip
+    wanted = {flags[k]: p for k, p in targets.items() if p is not None}
+    check_output_paths(wanted, (loaded.source, options.map_path))
+    by_flag = {flags[k]: k for k in targets}
+    return {by_flag[flag]: p for flag, p in wanted.items()}
 
 
 @contextlib.contextmanager

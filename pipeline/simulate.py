@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from converters.atomic import StagedOutputs, check_output_paths
 from converters.errors import InputError
 from pipeline.progress import Progress
 
@@ -121,6 +122,9 @@ def simulate_log(
     if not map_file.is_file():
         raise InputError(map_file, "no such map file")
     truth_path = truth if truth is not None else default_truth_path(output)
+    if seed < 0:
+        raise InputError("--seed", f"must be >= 0, got {seed}")
+    check_output_paths({"-o": output, "--truth": truth_path}, (map_file,))
     grid = read_map(map_file)
     report("simulate", 0, 1)
     try:
@@ -129,7 +133,6 @@ def simulate_log(
         raise InputError(map_file, str(exc)) from None
     report("simulate", 1, 1)
     report("write_log", 0, 1)
-    stats = write_course_log(output, simulation_records(sim))
     dynamic = params.obstacles.enabled
     o = sim.odom_origin_in_map
     comments = {
@@ -146,7 +149,10 @@ def simulate_log(
     if sim.kidnap_t_ns is not None:
         comments["kidnap_at_s"] = f"{sim.kidnap_t_ns / 1e9:.6f}"
         comments["kidnap_jump_m"] = f"{sim.kidnap_jump_m:.3f}"
-    write_tum(truth_path, sim.scan_t_ns, sim.truth_pose, comments)
+    with StagedOutputs({"log": output, "truth": truth_path}) as staged:  # both, or neither
+        stats = write_course_log(staged.temp("log"), simulation_records(sim))
+        write_tum(staged.temp("truth"), sim.scan_t_ns, sim.truth_pose, comments)
+        staged.commit()
     report("write_log", 1, 1)
     return SimulateOutcome(
         output=output, truth=truth_path, duration_s=params.duration_s, n_scans=stats.n_laser,

@@ -159,10 +159,14 @@ def summary_line(summary: dict[str, Any]) -> str:
     stages = f"filter {sec['filter_setup'] + sec['filter']:.1f} s"
     if "recording" in outputs:
         stages += f", recording {sec['recording'] + sec['step_hooks']:.1f} s"
+    caster = summary.get("ray_caster_used")
+    if caster:
+        auto = " (auto)" if summary.get("ray_caster") == "auto" else ""
+        caster = f"ray caster {caster}{auto}, "
     text = (
         f"{summary['log']}: {summary['n_scans']} scans, {count}, "
         f"{conv}, mean scan agreement {mean if mean is None else f'{mean:.3f}'}, "
-        f"wall time {sec['wall']:.1f} s ({stages})"
+        f"{caster or ''}wall time {sec['wall']:.1f} s ({stages})"
     )
     switches = summary.get("challenger_switch_t_s") or []
     if switches:

@@ -11,9 +11,10 @@ Entities, per expected range z* (``sensor_model/z40m`` for z* = 40 m):
   normalized by all the window's readings), drawn as steps over the same axis;
 - ``histogram``: the same histogram as a bar chart (abscissa in metres, static).
 
-The max-range point mass is not a density: its learned and measured shares are in the
-``info`` panel, with the before/after parameters. ``em/log_likelihood_per_reading`` is a bar
-chart of the log-likelihood per reading at the start and after each EM iteration.
+The max-range point mass is not a density: its learned and measured shares are on the
+``max_range`` page, the before/after parameters in the ``info`` panel.
+``em/log_likelihood_per_reading`` is a bar chart of the log-likelihood per reading at the start
+and after each EM iteration.
 """
 
 from __future__ import annotations
@@ -77,6 +78,18 @@ def histogram_edges(sl: ModelSlice, bin_m: float = HISTOGRAM_BIN_M) -> F64:
     return out
 
 
+def _range_axis(sl: ModelSlice) -> Any:
+    """Return the z axis of one z*: from 0 to well past the peak (the whole range for far z*)."""
+    import rerun.blueprint as rrb
+
+    top_m = min(sl.range_max_m * 1.01, max(4.0 * sl.z_star_m, sl.z_star_m + 10.0))
+    window = rrb.TimeRange(
+        start=rrb.TimeRangeBoundary.absolute(seq=0),
+        end=rrb.TimeRangeBoundary.absolute(seq=round(100.0 * top_m)),
+    )
+    return rrb.TimeAxis(view_range=window)
+
+
 def blueprint(view: CalibrationView) -> Any:
     """Return the layout: a tab per z* (curves over z, histogram), EM and the parameters."""
     import rerun.blueprint as rrb
@@ -89,6 +102,8 @@ def blueprint(view: CalibrationView) -> Any:
                 rrb.TimeSeriesView(
                     name=f"p(z | z* = {sl.z_star_m:g} m), z in cm",
                     origin=f"/sensor_model/{tag}",
+                    axis_x=_range_axis(sl),
+                    plot_legend=rrb.PlotLegend(corner="RightTop", visible=True),
                     contents=[
                         f"/sensor_model/{tag}/learned/**", f"/sensor_model/{tag}/before/**",
                         f"/sensor_model/{tag}/measured",
@@ -106,21 +121,24 @@ def blueprint(view: CalibrationView) -> Any:
         rrb.Horizontal(
             rrb.Tabs(*tabs, name="Sensor model"),
             rrb.Vertical(
-                rrb.TextDocumentView(name="Parameters", origin="/info"),
+                rrb.Tabs(
+                    rrb.TextDocumentView(name="Parameters", origin="/info"),
+                    rrb.TextDocumentView(name="Max-range readings", origin="/max_range"),
+                ),
                 rrb.BarChartView(name="EM log-likelihood per reading", origin="/em"),
                 row_shares=[2, 1],
             ),
             column_shares=[3, 2],
         ),
         rrb.TimePanel(timeline=RANGE_TIMELINE, state="collapsed"),
+        rrb.BlueprintPanel(state="collapsed"),
         rrb.SelectionPanel(state="collapsed"),
-        collapse_panels=False,
     )
 
 
 def _markdown(view: CalibrationView) -> str:
-    """Return the info text: the given markdown plus the max-range shares per z*."""
-    lines = [view.markdown.rstrip(), "", "## Max-range readings per window", ""]
+    """Return the "Max-range readings" page: the max-range shares per z*."""
+    lines = ["## Max-range readings per window", ""]
     lines += ["| z* (m) | window (m) | readings | measured share | learned z_max | before |"]
     lines += ["| ---: | ---: | ---: | ---: | ---: | ---: |"]
     for a, b in zip(view.learned, view.before, strict=True):
@@ -136,7 +154,9 @@ def _log_all(rec: Any, view: CalibrationView) -> None:
     """Log every entity of the calibration recording."""
     import rerun as rr
 
-    rec.log("info", rr.TextDocument(_markdown(view), media_type="text/markdown"), static=True)
+    rec.log("info", rr.TextDocument(view.markdown, media_type="text/markdown"), static=True)
+    rec.log("max_range", rr.TextDocument(_markdown(view), media_type="text/markdown"),
+            static=True)  # fmt: skip
     ll = np.asarray(view.log_likelihood_per_reading, dtype=np.float64)
     if ll.size:
         finite = np.where(np.isfinite(ll), ll, np.nan)

@@ -37,9 +37,11 @@ from converters.atomic import atomic_path
 from mcl.landmarks.filter import LandmarkRunResult
 from mcl.landmarks.map import LandmarkMap, LandmarkSequence
 from mcl.types import F32, F64, I64
+from recordings.layout import whole_run_axis
 from recordings.particles import ParticleHistory
 from recordings.rerun_recording import APPLICATION_ID, RecordingStats
-from recordings.scene import log_map, log_world_frame, mass_colors
+from recordings.scene import log_map, log_world_frame
+from recordings.style import weight_colors
 
 STEP = "step"
 SENSOR_TIME = "sensor_time"
@@ -143,27 +145,30 @@ def _times(t_ns: I64, steps: I64) -> list[Any]:
 
 
 def blueprint(lmap: LandmarkMap, has_truth: bool) -> Any:
-    """Return the layout: the map view on the left, the time series and the text on the right."""
+    """Return the layout: the map view on the left; the "Run" panel and grouped plots, each
+    over the whole run with the cursor, on the right."""
     import rerun.blueprint as rrb
 
     x0, y0, x1, y1 = lmap.bounds_m()
-    series: list[Any] = []
-    if has_truth:
-        series.append(rrb.TimeSeriesView(name="Position error (m)", origin="/metrics/error_m"))
-    series += [
-        rrb.TimeSeriesView(
-            name="ESS and particle count", contents=["/metrics/ess", "/metrics/n_particles"]
-        ),
-        rrb.TimeSeriesView(name="Position spread (m)", origin="/metrics/spread_m"),
-        rrb.TimeSeriesView(
-            name="Range agreement",
-            origin="/metrics/range_agreement",
-            axis_y=rrb.ScalarAxis(range=(0.0, 1.0)),
-        ),
-        rrb.TimeSeriesView(name="Compute per step (ms)", origin="/metrics/compute_ms"),
+    axis = whole_run_axis()
+
+    def plot(name: str, contents: list[str], y: tuple[float, float] | None = None) -> Any:
+        return rrb.TimeSeriesView(
+            name=name, contents=contents, axis_x=axis,
+            axis_y=rrb.ScalarAxis(range=y, zoom_lock=True) if y else None,
+            plot_legend=rrb.PlotLegend(corner="RightTop", visible=True),
+        )  # fmt: skip
+
+    error = ["/metrics/error_m", "/metrics/spread_m"] if has_truth else ["/metrics/spread_m"]
+    series: list[Any] = [
         rrb.TextDocumentView(name="Run", origin="/info"),
+        plot("Position error and spread (m)" if has_truth else "Position spread (m)", error),
+        plot("Range agreement (0-1)", ["/metrics/range_agreement"], (0.0, 1.3)),
+        rrb.Tabs(
+            plot("ESS and particle count", ["/metrics/ess", "/metrics/n_particles"]),
+            plot("Compute per step (ms)", ["/metrics/compute_ms"]),
+        ),
     ]
-    shares = [1.0] * (len(series) - 1) + [1.6]
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Spatial2DView(
@@ -173,24 +178,26 @@ def blueprint(lmap: LandmarkMap, has_truth: bool) -> Any:
                 # the y-flip of log_world_frame: map +y points up on screen
                 visual_bounds=rrb.VisualBounds2D(x_range=[x0, x1], y_range=[-y1, -y0]),
             ),
-            rrb.Vertical(*series, row_shares=shares),
+            rrb.Vertical(*series, row_shares=[1.3, 1, 1, 1]),
             column_shares=[3, 2],
         ),
-        rrb.TimePanel(timeline=SENSOR_TIME),
+        rrb.TimePanel(timeline=SENSOR_TIME, state="collapsed"),
+        rrb.BlueprintPanel(state="collapsed"),
         rrb.SelectionPanel(state="collapsed"),
-        collapse_panels=False,
     )
 
 
 def _markdown(info: LandmarkRecordingInfo, n_steps: int, n_landmarks: int) -> str:
-    lines = [f"# {info.name}", "", f"- source: `{info.source}`", f"- seed: {info.seed}"]
-    lines += [f"- steps: {n_steps}", f"- landmarks: {n_landmarks}", "", "## Results", ""]
-    lines += ["| | |", "|---|---|"]
-    for key, value in info.results.items():
-        lines.append(f"| {key} | {f'{value:.4g}' if isinstance(value, float) else value} |")
-    lines += ["", "## Parameters", "", "| | |", "|---|---|"]
-    for key, value in info.parameters.items():
-        lines.append(f"| {key} | {value} |")
+    """Return the "Run" panel: one title line, then results beside parameters (one table)."""
+    lines = [f"**{info.name}** · seed {info.seed} · {n_steps} steps · {n_landmarks} landmarks"
+             f" · `{Path(info.source).name}`", "",
+             "| result | value | parameter | value |", "|:--|--:|:--|:--|"]  # fmt: skip
+    left = [(k, f"{v:.4g}" if isinstance(v, float) else str(v)) for k, v in info.results.items()]
+    right = [(k, str(v)) for k, v in info.parameters.items()]
+    for i in range(max(len(left), len(right))):
+        a = left[i] if i < len(left) else ("", "")
+        b = right[i] if i < len(right) else ("", "")
+        lines.append(f"| {a[0]} | {a[1]} | {b[0]} | {b[1]} |")
     return "\n".join(lines) + "\n"
 
 
@@ -315,9 +322,9 @@ def _log_all(
         rec.send_columns(
             "world/particles",
             indexes=times,
-            columns=rr.Points2D.columns(positions=xy, colors=mass_colors(particles.mass)).partition(
-                particles.lengths
-            ),
+            columns=rr.Points2D.columns(
+                positions=xy, colors=weight_colors(particles.mass)
+            ).partition(particles.lengths),
         )
 
     # --- measured ranges (circles about the landmarks) and bearings ----------------------------

@@ -1,24 +1,30 @@
-"""Write one localization run as a Rerun recording (.rrd) that opens ready to read.
+"""Write one localization run as a Rerun recording (.rrd) that opens ready to review.
 
 Everything is sent after the run from whole-run arrays (``send_columns``), on two timelines:
 ``step`` (scan index) and ``scan_time`` (the log's clock: a duration from the log's zero, or a
 timestamp when the log is stamped in Unix time). Entities, in map coordinates (metres):
 
 - ``world/map``: the occupancy map as an image, scaled by a static transform (static);
-- ``world/particles``: the particle cloud of each step, thinned, coloured by relative mass
-  (random poses injected into it by augmented MCL's "mix" mode in orange);
-  ``world/challenger``: augmented MCL's challenger cloud, while there is one (cyan);
-- ``world/estimate``: the pose (``/heading`` arrow, ``/covariance`` 2-sigma ellipse) and
-  ``/trajectory`` (the path so far): the run's estimate, by default the smoothed (offline)
-  one; ``world/online_estimate``: the filter's heaviest cluster at each step, when the
-  estimate is the smoothed one (where they differ, the filter was between basins);
-- ``world/scan/end_points``: the scan drawn from the estimate, class ids hit / short / max /
-  unexplained (``world/scan`` holds the annotation context); ``world/scan/expected``: the
-  ray-cast expected end points (optional);
-- ``world/dead_reckoning``: odometry alone, aligned at the first converged pose;
-- ``metrics/*``: ESS, particle count, position spread, scan agreement, compute ms per step;
-  augmented MCL's w_slow and w_fast, injected poses, challenger poses and challenger score;
-- ``info``: a markdown panel with the log, seed, parameters and results.
+  ``world/legend``: labelled swatches of every colour on the map (static);
+- ``world/particles``: the thinned particle cloud of each step on a blue weight ramp (random
+  poses injected by augmented MCL's "mix" mode in orange); ``world/challenger``: augmented
+  MCL's challenger cloud while there is one (gold);
+- ``world/scan/rays``: the current scan as line segments from the laser, class ids hit /
+  short / max / random (``world/scan`` holds the annotation context), max-range readings
+  clipped to ``style.MAX_RAY_DRAWN_M`` and drawn thin; ``world/scan/end_points``: the end
+  points of the other readings; ``world/scan/expected``: ray-cast expected end points
+  (optional);
+- ``world/estimate``: the reported pose (a ringed marker, ``/heading`` arrow, ``/covariance``
+  2-sigma ellipse once converged); ``world/reported_path``: the reported path (by default the
+  smoothed one) up to the cursor, from the first scan, broken where it jumps, the stretch
+  before convergence in ``/early`` (faint); ``world/online_estimate``: the filter's own
+  estimate at each step and ``/path`` from convergence; ``world/dead_reckoning``: odometry
+  alone, aligned at the first converged pose;
+- ``metrics/*``: scan agreement, ESS share, particle counts (thousands), position spread,
+  compute ms, augmented MCL's weights, challenger score and counts; ``metrics/moments/*``
+  and ``moments``: the verdict's moments (convergence, jumps, take-overs);
+- ``info``: the "Run" panel (verdict, key results, key settings); ``parameters``: the beam
+  class totals and the whole configuration.
 
 Rerun's 2D view draws +y *down* the screen (image convention); ``log_world_frame`` flips
 ``world`` so that the map's +y points up and counter-clockwise headings turn counter-clockwise
@@ -28,12 +34,11 @@ on screen.
 from __future__ import annotations
 
 import contextlib
-import math
 import os
 import time
 import uuid
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -42,17 +47,15 @@ from numpy.typing import NDArray
 
 from converters.atomic import atomic_path
 from mcl.run import RunResult
-from mcl.types import F32, F64, OccupancyGrid, ScanSequence
-from recordings.beams import CLASS_NAMES, HIT, MAX, SHORT, UNEXPLAINED, BeamClasses
+from mcl.types import OccupancyGrid, ScanSequence
+from recordings import style
+from recordings.beams import MAX, BeamClasses
+from recordings.layout import make_blueprint, path_bounds
+from recordings.metrics import log_metrics
+from recordings.panel import JUMP_M, moments, run_panel, settings_markdown
 from recordings.particles import ParticleHistory
-from recordings.scene import (
-    covariance_ellipses,
-    dead_reckoning,
-    log_map,
-    log_world_frame,
-    mass_colors,
-    world_bounds,
-)
+from recordings.scene import covariance_ellipses, dead_reckoning, log_map, log_world_frame
+from recordings.strips import growing_strips, jump_breaks
 
 APPLICATION_ID = "wean-mcl"
 STEP = "step"
@@ -62,15 +65,21 @@ _EPOCH_THRESHOLD_NS = 10**17
 
 ENTITIES = (
     "world/map",
+    "world/legend",
     "world/particles",
     "world/challenger",
     "world/estimate",
+    "world/estimate/halo",
     "world/estimate/heading",
     "world/estimate/covariance",
-    "world/estimate/trajectory",
+    "world/reported_path",
+    "world/reported_path/early",
+    "world/online_estimate",
+    "world/online_estimate/path",
+    "world/scan/rays",
     "world/scan/end_points",
     "world/dead_reckoning",
-    "metrics/ess",
+    "metrics/ess_share",
     "metrics/n_particles",
     "metrics/spread_m",
     "metrics/scan_agreement",
@@ -81,31 +90,29 @@ ENTITIES = (
     "metrics/w_fast",
     "metrics/challenger",
     "metrics/challenger_score",
+    "moments",
     "info",
+    "parameters",
 )
-INJECTED_COLOR = (255, 70, 0)
-CHALLENGER_COLOR = (0, 230, 230)  # augmented MCL's challenger cloud
+# Kept for callers that colour by these names.
+INJECTED_COLOR = style.INJECTED
+CHALLENGER_COLOR = style.CHALLENGER
+CLASS_COLORS = style.CLASS_COLORS
 
-CLASS_COLORS: dict[int, tuple[int, int, int]] = {
-    HIT: (40, 200, 80),
-    SHORT: (255, 160, 0),
-    MAX: (120, 140, 255),
-    UNEXPLAINED: (235, 40, 40),
-}
-
-_MAX_TRAJECTORY_POINTS = 2000  # per drawn path; longer paths are decimated
-_MAX_TRAJECTORY_ROWS = 1000  # path snapshots; longer runs update the path every few steps
+_ELLIPSE_MAX_M = 3.0  # covariance ellipses wider than this (2 sigma, semi-major) are not drawn
+_RAY_ALPHA = 120  # rays are translucent: the map and the cloud show through
 
 
 @dataclass(frozen=True)
 class RecordingInfo:
-    """What the text panel says: the log, the seed, the parameters and the results."""
+    """What the panels say: the log, the seed, the configuration, results and key settings."""
 
     log_name: str
     source: str
     seed: int
     config_toml: str
     results: Mapping[str, Any]
+    settings: Mapping[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -129,82 +136,32 @@ def _time_columns(t_ns: NDArray[np.int64], steps: NDArray[np.int64]) -> list[Any
     return [rr.TimeColumn(STEP, sequence=steps), when]
 
 
-def _growing_paths(xy: F64, first: int, n_steps: int) -> tuple[NDArray[np.int64], list[F32]]:
-    """Return (steps, paths): at each listed step the path xy[first:step + 1], decimated."""
-    stride = max(1, math.ceil((n_steps - first) / _MAX_TRAJECTORY_ROWS))
-    rows = np.arange(first, n_steps, stride, dtype=np.int64)
-    if rows.size and rows[-1] != n_steps - 1:
-        rows = np.append(rows, n_steps - 1)
-    xy32 = xy[:, :2].astype(np.float32)
-    paths = []
-    for r in rows.tolist():
-        seg = xy32[first : r + 1]
-        d = max(1, math.ceil(seg.shape[0] / _MAX_TRAJECTORY_POINTS))
-        if d > 1:
-            seg = np.concatenate([seg[::d], seg[-1:]])
-        if seg.shape[0] == 1:
-            seg = np.concatenate([seg, seg])
-        paths.append(seg)
-    return rows, paths
+def view_bounds(grid: OccupancyGrid, result: RunResult) -> tuple[float, float, float, float]:
+    """Return the map view's (x0, x1, y0, y1): the converged paths' extent, padded."""
+    ci = max(result.converged_index, 0)
+    return path_bounds(grid, result.pose[ci:, :2] if len(result.pose) else None)
 
 
-def _markdown(info: RecordingInfo, result: RunResult, counts: Mapping[str, int]) -> str:
-    lines = [f"# {info.log_name}", "", f"- source: `{info.source}`", f"- seed: {info.seed}"]
-    lines += [f"- scans: {len(result.t_ns)}", "", "## Results", ""]
-    lines += ["| | |", "|---|---|"]
-    for key, value in info.results.items():
-        text = f"{value:.4g}" if isinstance(value, float) else str(value)
-        lines.append(f"| {key} | {text} |")
-    total = max(sum(counts.values()), 1)
-    lines += ["", "## Beams (from the estimate)", "", "| class | beams | share |", "|---|---|---|"]
-    for name, n in counts.items():
-        lines.append(f"| {name} | {n} | {n / total:.3f} |")
-    lines += ["", "## Parameters", "", "```toml", info.config_toml.rstrip(), "```", ""]
-    return "\n".join(lines)
+def counts_top(result: RunResult) -> float | None:
+    """Return the particle plot's top (thousands) when the initial count dwarfs the rest."""
+    s = len(result.t_ns)
+    if s < 10:
+        return None
+    later = max(result.converged_index, s // 20)
+    n = result.n_particles.astype(np.float64) / 1e3
+    top = float(n[later:].max())
+    rs = result.recovery
+    if rs is not None:
+        top = max(top, float(rs.n_challenger[later:].max()) / 1e3,
+                  float(rs.n_injected[later:].max()) / 1e3)  # fmt: skip
+    if top <= 0.0 or float(n.max()) < 3.0 * top:
+        return None
+    return 1.3 * top
 
 
-def make_blueprint(grid: OccupancyGrid) -> Any:
-    """Return the layout: the map view on the left, the time series and the text on the right."""
-    import rerun.blueprint as rrb
-
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Spatial2DView(
-                name="Map", origin="/", contents="/world/**", visual_bounds=world_bounds(grid)
-            ),
-            rrb.Vertical(
-                rrb.TimeSeriesView(
-                    name="Scan agreement",
-                    origin="/metrics/scan_agreement",
-                    axis_y=rrb.ScalarAxis(range=(0.0, 1.0)),
-                ),
-                rrb.TimeSeriesView(
-                    name="ESS and particle count",
-                    contents=["/metrics/ess", "/metrics/n_particles"],
-                ),
-                rrb.TimeSeriesView(name="Position spread (m)", origin="/metrics/spread_m"),
-                rrb.TimeSeriesView(
-                    name="Augmented MCL: w_slow, w_fast, challenger score (nats per beam)",
-                    contents=["/metrics/w_slow", "/metrics/w_fast", "/metrics/challenger_score"],
-                ),
-                rrb.TimeSeriesView(
-                    name="Injected particles, challenger poses, kept hypotheses",
-                    contents=[
-                        "/metrics/injected",
-                        "/metrics/challenger",
-                        "/metrics/kept_hypotheses",
-                    ],
-                ),
-                rrb.TimeSeriesView(name="Compute per step (ms)", origin="/metrics/compute_ms"),
-                rrb.TextDocumentView(name="Run", origin="/info"),
-                row_shares=[1, 1, 1, 1, 1, 1, 1.6],
-            ),
-            column_shares=[3, 2],
-        ),
-        rrb.TimePanel(timeline=SCAN_TIME),
-        rrb.SelectionPanel(state="collapsed"),
-        collapse_panels=False,
-    )
+def blueprint_for(grid: OccupancyGrid, result: RunResult) -> Any:
+    """Return the recording's default blueprint for ``result`` on ``grid``."""
+    return make_blueprint(view_bounds(grid, result), SCAN_TIME, counts_top(result))
 
 
 def write_recording(
@@ -229,7 +186,7 @@ def write_recording(
     )
     with atomic_path(out) as tmp:
         try:
-            rec.save(str(tmp), default_blueprint=make_blueprint(grid))
+            rec.save(str(tmp), default_blueprint=blueprint_for(grid, result))
             rec.send_recording_name(f"{info.log_name} seed {info.seed}")
             n_points = _log_all(rec, scans, result, grid, beams, info, particles, expected_ranges)
             rec.flush()
@@ -245,6 +202,212 @@ def write_recording(
         n_steps=len(result.t_ns),
         n_particle_points=n_points,
     )
+
+
+def log_styles(rec: Any, bounds: tuple[float, float, float, float]) -> None:
+    """Log the static styles of every map entity, the annotation context and the legend."""
+    import rerun as rr
+
+    d = style.DRAW
+    rec.log(
+        "world/scan",
+        rr.AnnotationContext(
+            [
+                rr.AnnotationInfo(id=k, label=style.CLASS_LABELS[k], color=c)
+                for k, c in style.CLASS_COLORS.items()
+            ]
+        ),
+        static=True,
+    )
+    static: dict[str, Any] = {
+        "world/particles": rr.Points2D.from_fields(radii=-1.6, draw_order=d["particles"]),
+        "world/challenger": rr.Points2D.from_fields(
+            radii=-1.8, draw_order=d["challenger"], colors=[style.CHALLENGER]
+        ),
+        "world/scan/rays": rr.LineStrips2D.from_fields(radii=-0.5, draw_order=d["rays"]),
+        "world/scan/end_points": rr.Points2D.from_fields(radii=-2.2, draw_order=d["end_points"]),
+        "world/estimate": rr.Points2D.from_fields(radii=-8.0, draw_order=d["estimate"]),
+        "world/estimate/halo": rr.Points2D.from_fields(radii=-11.0, draw_order=d["halo"]),
+        "world/estimate/heading": rr.Arrows2D.from_fields(
+            radii=-3.0, draw_order=d["heading"], colors=[style.HALO]
+        ),
+        "world/estimate/covariance": rr.LineStrips2D.from_fields(
+            radii=-1.5, draw_order=d["covariance"], colors=[style.ESTIMATE]
+        ),
+        "world/reported_path": rr.LineStrips2D.from_fields(
+            radii=-2.0, draw_order=d["reported"], colors=[style.REPORTED]
+        ),
+        "world/reported_path/early": rr.LineStrips2D.from_fields(
+            radii=-1.2,
+            draw_order=d["reported"] - 0.5,
+            colors=[(*style.REPORTED, style.EARLY_ALPHA)],
+        ),
+        "world/online_estimate": rr.Points2D.from_fields(
+            radii=-4.0, draw_order=d["online"], colors=[style.ONLINE]
+        ),
+        "world/online_estimate/path": rr.LineStrips2D.from_fields(
+            radii=-1.5, draw_order=d["online"], colors=[style.ONLINE]
+        ),
+        "world/dead_reckoning": rr.LineStrips2D.from_fields(
+            radii=-1.5, draw_order=d["dead_reckoning"], colors=[style.DEAD_RECKONING]
+        ),
+    }
+    for entity, archetype in static.items():
+        rec.log(entity, archetype, static=True)
+    log_legend(rec, bounds)
+
+
+def log_legend(rec: Any, bounds: tuple[float, float, float, float]) -> None:
+    """Log ``world/legend``: a labelled swatch per colour, in the view's top-left corner."""
+    import rerun as rr
+
+    entries: list[tuple[str, tuple[int, ...]]] = [
+        ("reported path / estimate", style.REPORTED),
+        ("online estimate", style.ONLINE),
+        ("dead reckoning", style.DEAD_RECKONING),
+        ("particles: light .. heavy", tuple(style.weight_colors(np.array([1.0]))[0])),
+        ("challenger", style.CHALLENGER),
+        ("injected particles", style.INJECTED),
+    ] + [(f"scan: {style.CLASS_LABELS[k]}", c) for k, c in style.CLASS_COLORS.items()]
+    x0, _, y0, y1 = bounds
+    dy = (y1 - y0) / 30.0
+    xy = np.array([[x0 + 4.0 * dy, y1 - dy * (1.0 + i)] for i in range(len(entries))])
+    light = [tuple(int(v + 0.45 * (255 - v)) for v in c[:3]) for _, c in entries]
+    rec.log(
+        "world/legend",
+        rr.Points2D(
+            xy, colors=light, labels=[n for n, _ in entries], radii=-5.0,
+            show_labels=True, draw_order=style.DRAW["legend"],
+        ),
+        static=True,
+    )  # fmt: skip
+
+
+def _log_paths(rec: Any, scans: ScanSequence, result: RunResult) -> None:
+    """Log the reported path, the online estimate and the dead reckoning (growing strips)."""
+    import rerun as rr
+
+    s = len(result.t_ns)
+    pose = result.pose
+    ci = result.converged_index
+    breaks = jump_breaks(result.odometry_jump_m, JUMP_M)
+    split = ci if ci > 0 else (s if ci < 0 else 0)
+    for entity, lo, hi in (("world/reported_path/early", 0, split),
+                           ("world/reported_path", max(split - 1, 0), s)):  # fmt: skip
+        if hi - lo < 2:
+            continue
+        rows, strips, counts = growing_strips(pose[:, :2], lo, hi, breaks)
+        rec.send_columns(
+            entity,
+            indexes=_time_columns(result.t_ns[rows], rows),
+            columns=rr.LineStrips2D.columns(strips=strips).partition(counts),
+        )
+    if result.online_pose is not None:
+        rec.send_columns(
+            "world/online_estimate",
+            indexes=_time_columns(result.t_ns, np.arange(s, dtype=np.int64)),
+            columns=rr.Points2D.columns(positions=result.online_pose[:, :2]),
+        )
+        if ci >= 0 and s - ci >= 2:
+            on = result.online_pose
+            jump = np.zeros(s)
+            jump[1:] = np.abs(
+                np.linalg.norm(np.diff(on[:, :2], axis=0), axis=1)
+                - np.linalg.norm(np.diff(scans.odom[:, :2], axis=0), axis=1)
+            )
+            rows, strips, counts = growing_strips(on[:, :2], ci, s, jump_breaks(jump, JUMP_M))
+            rec.send_columns(
+                "world/online_estimate/path",
+                indexes=_time_columns(result.t_ns[rows], rows),
+                columns=rr.LineStrips2D.columns(strips=strips).partition(counts),
+            )
+    first, dr = dead_reckoning(scans.odom, pose, result.converged)
+    if first >= 0 and s - first >= 2:
+        rows, strips, counts = growing_strips(dr[:, :2], first, s, np.zeros(s, dtype=np.bool_))
+        rec.send_columns(
+            "world/dead_reckoning",
+            indexes=_time_columns(result.t_ns[rows], rows),
+            columns=rr.LineStrips2D.columns(strips=strips).partition(counts),
+        )
+
+
+def _log_estimate(rec: Any, result: RunResult, times: list[Any]) -> None:
+    """Log the reported pose marker, its halo, heading and (converged) covariance ellipse."""
+    import rerun as rr
+
+    pose = result.pose
+    # Before convergence the marker is faint: the estimate does not mean much yet.
+    alpha = np.where(result.converged, 255, style.EARLY_ALPHA).astype(np.uint8)[:, None]
+    for entity, rgb in (("world/estimate", style.ESTIMATE), ("world/estimate/halo", (255,) * 3)):
+        colors = np.concatenate([np.tile(np.array(rgb, np.uint8), (len(pose), 1)), alpha], 1)
+        rec.send_columns(
+            entity,
+            indexes=times,
+            columns=rr.Points2D.columns(positions=pose[:, :2], colors=colors),
+        )
+    heading = 1.5 * np.stack([np.cos(pose[:, 2]), np.sin(pose[:, 2])], axis=1)
+    rec.send_columns(
+        "world/estimate/heading",
+        indexes=times,
+        columns=rr.Arrows2D.columns(origins=pose[:, :2], vectors=heading),
+    )
+    ellipses = covariance_ellipses(pose, result.cov)
+    extent = np.max(np.linalg.norm(ellipses - pose[:, None, :2], axis=2), axis=1)
+    show = result.converged & (extent <= _ELLIPSE_MAX_M)
+    rec.send_columns(
+        "world/estimate/covariance",
+        indexes=times,
+        columns=rr.LineStrips2D.columns(strips=list(ellipses[show]))
+        .partition(show.astype(np.int64)),
+    )  # fmt: skip
+
+
+def _log_scan(rec: Any, beams: BeamClasses, times: list[Any], expected_ranges: bool) -> None:
+    """Log the scan as rays from the laser (max readings clipped) and its end points."""
+    import rerun as rr
+
+    s, b = beams.classes.shape
+    if s == 0:
+        return
+    origin = beams.laser_pose[:, None, :2].astype(np.float32)
+    ends = beams.end_points.copy()
+    is_max = beams.classes == MAX
+    d = ends - origin
+    length = np.linalg.norm(d, axis=2, keepdims=True)
+    clipped = origin + d * (style.MAX_RAY_DRAWN_M / np.maximum(length, 1e-9))
+    ends[is_max] = clipped[is_max]
+    segs = np.stack([np.broadcast_to(origin, ends.shape), ends], axis=2).reshape(-1, 2, 2)
+    ids = beams.classes.reshape(-1).astype(np.uint16)
+    lut = np.array([(*style.CLASS_COLORS[k], _RAY_ALPHA) for k in sorted(style.CLASS_COLORS)])
+    rec.send_columns(
+        "world/scan/rays",
+        indexes=times,
+        columns=rr.LineStrips2D.columns(
+            strips=segs, class_ids=ids, colors=lut[ids].astype(np.uint8)
+        ).partition(np.full(s, b)),
+    )
+    keep = ~is_max
+    rec.send_columns(
+        "world/scan/end_points",
+        indexes=times,
+        columns=rr.Points2D.columns(
+            positions=beams.end_points[keep], class_ids=beams.classes[keep].astype(np.uint16)
+        ).partition(keep.sum(axis=1)),
+    )
+    if expected_ranges:
+        rec.log(
+            "world/scan/expected",
+            rr.Points2D.from_fields(
+                radii=-1.5, draw_order=style.DRAW["expected"], colors=[(120, 120, 120)]
+            ),
+            static=True,
+        )
+        rec.send_columns(
+            "world/scan/expected",
+            indexes=times,
+            columns=rr.Points2D.columns(positions=beams.expected_points.reshape(-1, 2))
+            .partition(np.full(s, b)),
+        )  # fmt: skip
 
 
 def _log_all(
@@ -263,89 +426,20 @@ def _log_all(
     s = len(result.t_ns)
     steps = np.arange(s, dtype=np.int64)
     times = _time_columns(result.t_ns, steps)
-
-    # --- static: map, styles, annotation context --------------------------------------------
     log_world_frame(rec)
     log_map(rec, "world/map", grid)
-    rec.log(
-        "world/scan",
-        rr.AnnotationContext(
-            [
-                rr.AnnotationInfo(id=k, label=CLASS_NAMES[k], color=CLASS_COLORS[k])
-                for k in sorted(CLASS_NAMES)
-            ]
-        ),
-        static=True,
-    )
-    rec.log("world/particles", rr.Points2D.from_fields(radii=-1.5, draw_order=20.0), static=True)
-    rec.log(
-        "world/challenger",
-        rr.Points2D.from_fields(radii=-1.5, draw_order=19.0, colors=[CHALLENGER_COLOR]),
-        static=True,
-    )
-    rec.log(
-        "world/scan/end_points", rr.Points2D.from_fields(radii=-2.0, draw_order=25.0), static=True
-    )
-    rec.log(
-        "world/estimate",
-        rr.Points2D.from_fields(radii=-5.0, draw_order=31.0),
-        static=True,
-    )
-    rec.log(
-        "world/estimate/heading",
-        rr.Arrows2D.from_fields(radii=-1.5, draw_order=32.0, colors=[(255, 255, 255)]),
-        static=True,
-    )
-    rec.log(
-        "world/estimate/covariance",
-        rr.LineStrips2D.from_fields(radii=-1.5, draw_order=30.0, colors=[(255, 60, 200)]),
-        static=True,
-    )
-    rec.log(
-        "world/estimate/trajectory",
-        rr.LineStrips2D.from_fields(radii=-1.5, draw_order=16.0, colors=[(255, 60, 200)]),
-        static=True,
-    )
-    rec.log(
-        "world/online_estimate",
-        rr.Points2D.from_fields(radii=-3.0, draw_order=29.0, colors=[(235, 235, 235)]),
-        static=True,
-    )
-    rec.log(
-        "world/dead_reckoning",
-        rr.LineStrips2D.from_fields(radii=-1.5, draw_order=15.0, colors=[(0, 190, 255)]),
-        static=True,
-    )
-    series = {
-        "ess": ("ESS", (230, 120, 20)),
-        "n_particles": ("particles", (120, 120, 120)),
-        "spread_m": ("position spread (m)", (60, 160, 240)),
-        "scan_agreement": ("scan agreement", (40, 200, 80)),
-        "compute_ms": ("compute (ms)", (200, 80, 200)),
-        "injected": ("injected particles", INJECTED_COLOR),
-        "kept_hypotheses": ("kept hypotheses", (150, 90, 220)),
-        "w_slow": ("log w_slow", (90, 90, 200)),
-        "w_fast": ("log w_fast", (240, 90, 90)),
-        "challenger": ("challenger poses", CHALLENGER_COLOR),
-        "challenger_score": ("challenger score (nats per beam)", CHALLENGER_COLOR),
-    }
-    for key, (name, color) in series.items():
-        rec.log(
-            f"metrics/{key}", rr.SeriesLines(names=name, colors=[color], widths=1.5), static=True
-        )
+    log_styles(rec, view_bounds(grid, result))
 
-    # --- particles ----------------------------------------------------------------------------
     n_points = 0
     if particles is not None and len(particles) == s and s:
-        lengths = particles.lengths
         xy = np.stack([particles.x, particles.y], axis=1)
         n_points = int(xy.shape[0])
-        colors = mass_colors(particles.mass)
-        colors[particles.injected] = INJECTED_COLOR
+        colors = style.weight_colors(particles.mass)
+        colors[particles.injected] = style.INJECTED
         rec.send_columns(
             "world/particles",
             indexes=times,
-            columns=rr.Points2D.columns(positions=xy, colors=colors).partition(lengths),
+            columns=rr.Points2D.columns(positions=xy, colors=colors).partition(particles.lengths),
         )
         c_lengths = particles.challenger_lengths
         if c_lengths.any():
@@ -354,110 +448,34 @@ def _log_all(
                 indexes=times,
                 columns=rr.Points2D.columns(positions=particles.challenger_xy).partition(c_lengths),
             )
-
     if s:
-        # --- estimate: pose, heading, covariance ellipse, growing trajectory ------------------
-        pose = result.pose
-        conv_color = np.where(
-            result.converged[:, None], np.array([[255, 60, 200]]), np.array([[255, 200, 0]])
-        ).astype(np.uint8)
-        rec.send_columns(
-            "world/estimate",
-            indexes=times,
-            columns=rr.Points2D.columns(positions=pose[:, :2], colors=conv_color),
-        )
-        heading = 0.8 * np.stack([np.cos(pose[:, 2]), np.sin(pose[:, 2])], axis=1)
-        rec.send_columns(
-            "world/estimate/heading",
-            indexes=times,
-            columns=rr.Arrows2D.columns(origins=pose[:, :2], vectors=heading),
-        )
-        ellipses = covariance_ellipses(pose, result.cov)
-        rec.send_columns(
-            "world/estimate/covariance",
-            indexes=times,
-            columns=rr.LineStrips2D.columns(strips=ellipses),
-        )
-        rows, paths = _growing_paths(pose, 0, s)
-        rec.send_columns(
-            "world/estimate/trajectory",
-            indexes=_time_columns(result.t_ns[rows], rows),
-            columns=rr.LineStrips2D.columns(strips=paths),
-        )
-        if result.online_pose is not None:
-            rec.send_columns(
-                "world/online_estimate",
-                indexes=times,
-                columns=rr.Points2D.columns(positions=result.online_pose[:, :2]),
-            )
-
-        # --- dead reckoning -----------------------------------------------------------------
-        first, dr = dead_reckoning(scans.odom, pose, result.converged)
-        if first >= 0:
-            rows, paths = _growing_paths(dr, first, s)
-            rec.send_columns(
-                "world/dead_reckoning",
-                indexes=_time_columns(result.t_ns[rows], rows),
-                columns=rr.LineStrips2D.columns(strips=paths),
-            )
-
-        # --- scan end points ------------------------------------------------------------------
-        b = beams.end_points.shape[1]
-        rec.send_columns(
-            "world/scan/end_points",
-            indexes=times,
-            columns=rr.Points2D.columns(
-                positions=beams.end_points.reshape(-1, 2),
-                class_ids=beams.classes.reshape(-1).astype(np.uint16),
-            ).partition(np.full(s, b)),
-        )
-        if expected_ranges:
-            rec.log(
-                "world/scan/expected",
-                rr.Points2D.from_fields(radii=-1.5, draw_order=24.0, colors=[(200, 200, 200)]),
-                static=True,
-            )
-            rec.send_columns(
-                "world/scan/expected",
-                indexes=times,
-                columns=rr.Points2D.columns(positions=beams.expected_points.reshape(-1, 2))
-                .partition(np.full(s, b)),
-            )  # fmt: skip
-
-        # --- time series ----------------------------------------------------------------------
-        metrics: dict[str, F64] = {
-            "ess": result.ess,
-            "n_particles": result.n_particles.astype(np.float64),
-            "spread_m": result.spread_m,
-            "scan_agreement": result.scan_agreement,
-            "compute_ms": result.compute_ms,
-        }
-        rs = result.recovery
-        if rs is not None:
-            metrics["injected"] = rs.n_injected.astype(np.float64)
-            metrics["kept_hypotheses"] = rs.n_kept.astype(np.float64)
-            metrics["w_slow"] = rs.log_w_slow
-            metrics["w_fast"] = rs.log_w_fast
-            metrics["challenger"] = rs.n_challenger.astype(np.float64)
-            metrics["challenger_score"] = rs.challenger_score
-        for key, values in metrics.items():
-            ok = np.isfinite(values)
-            if not ok.any():
-                continue
-            rec.send_columns(
-                f"metrics/{key}",
-                indexes=_time_columns(result.t_ns[ok], steps[ok]),
-                columns=rr.Scalars.columns(scalars=values[ok]),
-            )
-
-    rec.log(
-        "info",
-        rr.TextDocument(_markdown(info, result, beams.counts()), media_type="text/markdown"),
-        static=True,
-    )
+        _log_estimate(rec, result, times)
+        _log_paths(rec, scans, result)
+        _log_scan(rec, beams, times, expected_ranges)
+        log_metrics(rec, result, _time_columns, _EPOCH_THRESHOLD_NS)
+    found = moments(result) if s else []
+    title = info.log_name
+    panel = run_panel(title, info.source, info.seed, info.results, info.settings, found)
+    rec.log("info", rr.TextDocument(panel, media_type="text/markdown"), static=True)
+    params = settings_markdown(info.config_toml, beams.counts())
+    rec.log("parameters", rr.TextDocument(params, media_type="text/markdown"), static=True)
     return n_points
 
 
 def entity_paths(expected_ranges: bool = False) -> Sequence[str]:
     """Return the entity paths a recording holds (``world/scan/expected`` if asked for)."""
     return (*ENTITIES, "world/scan/expected") if expected_ranges else ENTITIES
+
+
+__all__ = [
+    "APPLICATION_ID",
+    "ENTITIES",
+    "SCAN_TIME",
+    "STEP",
+    "RecordingInfo",
+    "RecordingStats",
+    "blueprint_for",
+    "entity_paths",
+    "log_styles",
+    "write_recording",
+]

@@ -30,6 +30,7 @@ def prefetch(typingctx, arr, idx):  # type: ignore[no-untyped-def]
             context, builder, aty, ary, [args[1]], wraparound=False
         )
         i32 = ir.IntType(32)
+        ptr = builder.bitcast(ptr, ir.IntType(8).as_pointer())  # one declaration for any dtype
         fnty = ir.FunctionType(ir.VoidType(), [ptr.type, i32, i32, i32])
         fn = cgutils.get_or_insert_function(  # type: ignore[no-untyped-call]
             builder.module, fnty, "llvm.prefetch.p0"

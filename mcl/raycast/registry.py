@@ -5,7 +5,10 @@
 poses (N, 3) ``x_m, y_m, theta_rad``, beam angles (B,) relative to theta -> float32 (N, B).
 Casters (``RAY_CASTERS``): ``"exact"`` (Amanatides & Woo 1987), ``"bresenham"`` (Bresenham
 1965), ``"marching"`` (sphere tracing, range_libc RayMarching), ``"table"`` (a
-:class:`~mcl.raycast.table.RangeTable` lookup).
+:class:`~mcl.raycast.table.RangeTable` lookup), ``"cddt"`` / ``"pcddt"`` (the compressed
+directional distance transform, Walsh & Karaman 2018, and its pruned form).
+``"auto"`` (:func:`choose_caster`) picks the fastest caster whose map arrays fit a memory
+budget: the range table, else the PCDDT, else exact traversal.
 """
 
 from __future__ import annotations
@@ -18,13 +21,34 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mcl.raycast.bresenham import cast_bresenham_many
+from mcl.raycast.cddt import (
+    Cddt,
+    build_cddt,
+    cast_cddt_many,
+    cddt_args,
+    cddt_nbytes,
+    estimate_cddt_nbytes,
+)
 from mcl.raycast.exact import cast_exact_many
 from mcl.raycast.marching import cast_marching_many
 from mcl.raycast.ray_map import RayMap, prepare_distance_map, prepare_ray_map
 from mcl.raycast.table import RangeTable, build_range_table, cast_table_many
 from mcl.types import OccupancyGrid
 
-__all__ = ["CASTER_NAMES", "RAY_CASTERS", "PreparedCaster", "RayCaster", "make_caster"]
+__all__ = [
+    "AUTO",
+    "CASTER_NAMES",
+    "DEFAULT_MEMORY_BUDGET_MB",
+    "RAY_CASTERS",
+    "PreparedCaster",
+    "RayCaster",
+    "choose_caster",
+    "make_caster",
+    "table_nbytes",
+]
+
+AUTO = "auto"
+DEFAULT_MEMORY_BUDGET_MB = 256.0
 
 
 @dataclass(frozen=True)
@@ -33,7 +57,7 @@ class RayCaster:
 
     name: str
     cast_many: Callable[..., NDArray[np.float32]]
-    map_kind: str  # "occupied" (RayMap.occupied), "distance" (metres field), "table" (RangeTable)
+    map_kind: str  # "occupied" (RayMap.occupied), "distance" (metres field), "table", "cddt"
     description: str
 
 
@@ -53,8 +77,52 @@ RAY_CASTERS: dict[str, RayCaster] = {
         "table", cast_table_many, "table",
         "lookup of exact ranges from free cell centres at n_angles angle bins",
     ),
+    "cddt": RayCaster(
+        "cddt", cast_cddt_many, "cddt",
+        "compressed directional distance transform (Walsh & Karaman 2018): lookup + search",
+    ),
+    "pcddt": RayCaster(
+        "pcddt", cast_cddt_many, "cddt",
+        "CDDT pruned of entries no ray from free space reaches first (Walsh & Karaman 2018)",
+    ),
 }  # fmt: skip
-CASTER_NAMES: tuple[str, ...] = tuple(RAY_CASTERS)
+CASTER_NAMES: tuple[str, ...] = (AUTO, *RAY_CASTERS)
+"""The names a configuration may use: "auto" and every registered caster."""
+
+
+def table_nbytes(n_free: int, n_angles: int, shape: tuple[int, int]) -> int:
+    """Return the bytes of a range table of ``n_free`` rows x ``n_angles`` on an ``shape`` map."""
+    return int(n_free) * int(n_angles) * 2 + int(shape[0]) * int(shape[1]) * 4
+
+
+def choose_caster(
+    occupied: NDArray[np.uint8], n_free: int, n_angles: int, budget_mb: float
+) -> tuple[str, str]:
+    """Return (caster name, reason): the fastest caster whose arrays fit ``budget_mb`` MB.
+
+    The range table (``n_free`` rows x ``n_angles``) if it fits, else the PCDDT if an
+    unpruned CDDT's estimate fits or, failing that, the PCDDT's counted size does, else exact
+    traversal (it needs the occupied mask only).
+    """
+    budget = float(budget_mb) * 1e6
+    table = table_nbytes(n_free, n_angles, occupied.shape)
+    if table <= budget:
+        return "table", f"range table {table / 1e6:.0f} MB fits the {budget_mb:g} MB budget"
+    cddt = estimate_cddt_nbytes(occupied, n_angles)
+    if cddt <= budget:
+        return "pcddt", (
+            f"range table {table / 1e6:.0f} MB > {budget_mb:g} MB budget; "
+            f"CDDT at most {cddt / 1e6:.0f} MB"
+        )
+    pcddt = cddt_nbytes(occupied, n_angles, pruned=True)  # counted, not estimated
+    if pcddt <= budget:
+        return "pcddt", (
+            f"range table {table / 1e6:.0f} MB > {budget_mb:g} MB budget; "
+            f"PCDDT {pcddt / 1e6:.0f} MB"
+        )
+    return "exact", (
+        f"range table {table / 1e6:.0f} MB and PCDDT {pcddt / 1e6:.0f} MB > {budget_mb:g} MB budget"
+    )
 
 
 @dataclass(frozen=True)
@@ -89,19 +157,38 @@ def make_caster(
     ray_map: RayMap | None = None,
     distance_m: NDArray[np.floating] | None = None,
     range_table: RangeTable | None = None,
+    cddt: Cddt | None = None,
     n_angles: int = 360,
     table_max_range_m: float = 81.91,
+    memory_budget_mb: float = DEFAULT_MEMORY_BUDGET_MB,
 ) -> PreparedCaster:
     """Return the named caster bound to its prepared map, building what is missing from ``grid``.
 
     ``"exact"`` / ``"bresenham"`` need a RayMap (from ``ray_map`` or ``grid``); ``"marching"``
     needs a distance field (``distance_m`` or computed from the RayMap); ``"table"`` uses
     ``range_table`` when given (e.g. from ``pipeline.cache.load_or_build_range_table``), else
-    builds one from ``grid`` with ``n_angles`` and ``table_max_range_m``.
+    builds one from ``grid`` with ``n_angles`` and ``table_max_range_m``; ``"cddt"`` /
+    ``"pcddt"`` use ``cddt`` when given, else build one with ``n_angles``. ``"auto"`` resolves
+    by :func:`choose_caster` on ``grid``'s free cells within ``memory_budget_mb``.
     """
-    if name not in RAY_CASTERS:
+    if name not in CASTER_NAMES:
         raise ValueError(f"unknown ray caster {name!r}; choose one of {', '.join(CASTER_NAMES)}")
+    if name == AUTO:
+        if ray_map is None:
+            if grid is None:
+                raise ValueError('caster "auto" needs a grid')
+            ray_map = prepare_ray_map(grid, occupied_threshold)
+        n_free = (
+            int(np.count_nonzero(grid.free_mask(occupied_threshold)))
+            if grid is not None
+            else int(np.count_nonzero(ray_map.occupied == 0))
+        )
+        name, _ = choose_caster(ray_map.occupied, n_free, n_angles, memory_budget_mb)
     caster = RAY_CASTERS[name]
+    if caster.map_kind == "cddt" and cddt is not None:
+        if cddt.pruned != (name == "pcddt"):
+            raise ValueError(f"caster {name!r} given a CDDT with pruned={cddt.pruned}")
+        return PreparedCaster(caster, cddt_args(cddt))
     if caster.map_kind == "table" and range_table is not None:
         t = range_table
         return PreparedCaster(
@@ -122,6 +209,8 @@ def make_caster(
             else np.ascontiguousarray(distance_m, dtype=np.float32)
         )
         return PreparedCaster(caster, (dist, *geometry))
+    if caster.map_kind == "cddt":
+        return PreparedCaster(caster, cddt_args(build_cddt(ray_map, n_angles, name == "pcddt")))
     free = ray_map.occupied == 0
     t = build_range_table(ray_map, free, n_angles, table_max_range_m)
     return PreparedCaster(

@@ -18,6 +18,7 @@ from numba import njit, prange
 from mcl.geometry import laser_pose
 from mcl.params import param
 from mcl.raycast.prefetch import prefetch_bins
+from mcl.raycast.table import TABLE_MAX_RANGE_M
 from mcl.types import F32, F64
 
 __all__ = [
@@ -96,8 +97,14 @@ class BeamModelParams:
             raise ValueError("z_rand must be > 0 so that no reading has zero likelihood")
         if min(self.sigma_hit_m, self.sigma_hit_global_m, self.lambda_short_per_m) <= 0:
             raise ValueError("sigma_hit_m, sigma_hit_global_m and lambda_short_per_m must be > 0")
-        if self.beam_step < 1 or not self.tempering > 0 or not self.table_resolution_m > 0:
-            raise ValueError("beam_step >= 1, tempering > 0, table_resolution_m > 0 required")
+        if not all(math.isfinite(v) for v in (*w, self.sigma_hit_m, self.sigma_hit_global_m)):
+            raise ValueError("mixture weights and sigmas must be finite")
+        if not (math.isfinite(self.lambda_short_per_m) and math.isfinite(self.tempering)):
+            raise ValueError("lambda_short_per_m and tempering must be finite")
+        if self.beam_step < 1 or not self.tempering > 0 or not self.table_resolution_m >= 1e-3:
+            raise ValueError(
+                "beam_step >= 1, tempering > 0, table_resolution_m >= 0.001 m required"
+            )
 
     def weights(self) -> tuple[float, float, float, float]:
         """Return the normalized mixture weights (z_hit, z_short, z_max, z_rand)."""
@@ -164,9 +171,18 @@ class BeamTable:
 
 
 def build_beam_table(params: BeamModelParams, range_max_m: float) -> BeamTable:
-    """Tabulate log p(z | z*) of the beam model on a (n_bins, n_bins) grid (Thrun Table 6.1)."""
+    """Tabulate log p(z | z*) of the beam model on a (n_bins, n_bins) grid (Thrun Table 6.1).
+
+    The grid covers [0, range_max_m], the sensor's declared maximum (at most
+    ``TABLE_MAX_RANGE_M``), never a reading: a reading beyond it falls in the max-range bin.
+    """
     from math import erf
 
+    if not 0.0 < range_max_m <= TABLE_MAX_RANGE_M:
+        raise ValueError(
+            f"range_max_m must be in (0, {TABLE_MAX_RANGE_M}] m, got {range_max_m}: the table is "
+            "sized by the sensor's declared maximum; longer readings are max readings"
+        )
     q = params.table_resolution_m
     n_regular = int(math.floor(range_max_m / q + 0.5)) + 1
     n = n_regular + 1

@@ -54,7 +54,8 @@ class BeamModel:
     """Beam model (Thrun Table 6.1) on the expected ranges of a ray caster.
 
     With the "table" caster the ray lookup and the tabulated log p(z | z*) are fused in one
-    kernel; other casters materialize expected ranges in chunks. A particle whose laser is not
+    kernel; other casters (exact, the CDDTs, ...) materialize expected ranges in chunks of
+    65,536 particles (float32, 23 MB at 90 beams). A particle whose laser is not
     in free space scores the uniform floor log(z_rand / z_max) on every beam, minus one nat.
     """
 

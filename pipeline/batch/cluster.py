@@ -7,6 +7,7 @@ import logging
 import os
 from collections.abc import Iterator
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from converters.errors import InputError
@@ -52,11 +53,18 @@ def _numba_plan(client: Any) -> tuple[tuple[str, int], ...]:
 
 
 @contextlib.contextmanager
-def open_cluster(scheduler: str | None, workers: int | None) -> Iterator[tuple[Any, ClusterInfo]]:
-    """Yield (a ``distributed.Client``, ClusterInfo): a LocalCluster, or ``scheduler``'s."""
+def open_cluster(
+    scheduler: str | None, workers: int | None, local_directory: Path | None = None
+) -> Iterator[tuple[Any, ClusterInfo]]:
+    """Yield (a ``distributed.Client``, ClusterInfo): a LocalCluster, or ``scheduler``'s.
+
+    ``local_directory``: the LocalCluster's scratch folder (default: Dask's, in the system
+    temporary folder).
+    """
     import distributed
 
     dd: Any = distributed  # distributed's API is untyped
+    stack = contextlib.ExitStack()
     if scheduler is not None:
         try:
             client = dd.Client(scheduler, timeout="30s")
@@ -84,10 +92,19 @@ def open_cluster(scheduler: str | None, workers: int | None) -> Iterator[tuple[A
         "NUMBA_THREADING_LAYER": os.environ.get("NUMBA_THREADING_LAYER", "workqueue"),
         "OMP_NUM_THREADS": "1",
     }
-    cluster = dd.LocalCluster(
-        n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-        silence_logs=logging.ERROR, env=env,
-    )  # fmt: skip
+    if local_directory is not None:  # Dask's own lock files too: nothing outside it is left
+        import dask
+
+        stack.enter_context(dask.config.set({"temporary-directory": str(local_directory)}))
+    try:
+        cluster = dd.LocalCluster(
+            n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+            silence_logs=logging.ERROR, env=env,
+            **({"local_directory": str(local_directory)} if local_directory is not None else {}),
+        )  # fmt: skip
+    except BaseException:
+        stack.close()
+        raise
     try:
         client = dd.Client(cluster)
         try:
@@ -100,3 +117,4 @@ def open_cluster(scheduler: str | None, workers: int | None) -> Iterator[tuple[A
             client.close()
     finally:
         cluster.close()
+        stack.close()

@@ -63,6 +63,7 @@ class Job:
     record: bool = False
     max_recorded_particles: int = DEFAULT_MAX_RECORDED_PARTICLES
     numba_threads: tuple[tuple[str, int], ...] = ()
+    temp_root: str | None = None  # the batch's folder for temporaries (removed at its end)
 
     @property
     def rel_dir(self) -> Path:
@@ -118,8 +119,11 @@ def run_job(job: Job) -> JobOutput:
     start = time.perf_counter()
     address, task_threads = _worker_context()
     threads = 0
+    saved_tempdir = tempfile.tempdir
     try:
         threads = _set_numba_threads(job, address, task_threads)
+        if job.temp_root is not None and Path(job.temp_root).is_dir():
+            tempfile.tempdir = job.temp_root  # so a killed worker's temporaries are swept up
         with tempfile.TemporaryDirectory(prefix="mcl-batch-") as tmp:
             rec_path = Path(tmp) / RECORDING
             options = RunOptions(
@@ -144,7 +148,23 @@ def run_job(job: Job) -> JobOutput:
             wall_s=time.perf_counter() - start, worker=address, numba_threads=threads,
         )  # fmt: skip
     except Exception as exc:  # a failing run is a result, not a crash of the batch
+        if _caused_by_interrupt(exc):  # Ctrl-C inside a kernel: the batch stops, not the run
+            raise
         return failed_output(job, exc, time.perf_counter() - start, address, threads)
+    finally:
+        tempfile.tempdir = saved_tempdir
+
+
+def _caused_by_interrupt(exc: BaseException) -> bool:
+    """Return whether ``exc`` wraps a KeyboardInterrupt (Numba reports one as a SystemError)."""
+    cur: BaseException | None = exc
+    for _ in range(10):
+        if cur is None:
+            return False
+        if isinstance(cur, KeyboardInterrupt):
+            return True
+        cur = cur.__cause__ or cur.__context__
+    return False
 
 
 def failed_output(

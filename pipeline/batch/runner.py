@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
+import os
+import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -118,36 +120,19 @@ def run_batch(options: BatchOptions, progress: BatchProgress | None = None) -> B
     todo = [j for j in jobs if not finished(j)]
     skipped = len(jobs) - len(todo)
     total = len(jobs)
-    n_ok = n_failed = 0
     report(skipped, 0, total, skipped)
     records: list[RunRecord] = []
     cluster: ClusterInfo | None = None
+    temp_root = out_dir / f".tmp-batch-{os.getpid()}"
     if todo:
-        with open_cluster(options.scheduler, options.workers) as (client, cluster):
-            import distributed
-
-            dd: Any = distributed
-            planned = [dataclasses.replace(j, numba_threads=cluster.numba_threads) for j in todo]
-            futures = client.map(run_job, planned, pure=False)
-            by_future = dict(zip(futures, planned, strict=True))
-            try:
-                for future in dd.as_completed(futures):
-                    job = by_future.pop(future)
-                    try:
-                        out = future.result()
-                    except Exception as exc:  # the worker died or the task could not run
-                        out = failed_output(job, exc, 0.0, "unknown")
-                    future.release()
-                    record = store_output(out_dir, out)
-                    records.append(record)
-                    if record.ok:
-                        n_ok += 1
-                    else:
-                        n_failed += 1
-                    report(skipped + n_ok + n_failed, n_failed, total, skipped)
-            except BaseException:
-                client.cancel(list(by_future))
-                raise
+        temp_root.mkdir(parents=True, exist_ok=True)
+    try:
+        if todo:
+            cluster = _run_jobs(options, out_dir, todo, temp_root, records, report, skipped, total)
+    finally:  # also on SIGINT / SIGTERM: no temporary of any worker is left behind
+        shutil.rmtree(temp_root, ignore_errors=True)
+    n_ok = sum(1 for r in records if r.ok)
+    n_failed = len(records) - n_ok
     wall = time.perf_counter() - start
     write_batch_json(out_dir, options, cluster, total, skipped, n_ok, n_failed, wall)
     paths: tuple[Path, ...] = ()
@@ -159,3 +144,40 @@ def run_batch(options: BatchOptions, progress: BatchProgress | None = None) -> B
         n_total=total, n_skipped=skipped, n_ok=n_ok, n_failed=n_failed, wall_s=wall,
         records=tuple(records), cluster=cluster, summary_paths=paths,
     )  # fmt: skip
+
+
+def _run_jobs(
+    options: BatchOptions, out_dir: Path, todo: list[Job], temp_root: Path,
+    records: list[RunRecord], report: BatchProgress, skipped: int, total: int,
+) -> ClusterInfo:  # fmt: skip
+    """Run ``todo`` on the cluster, storing each run as it completes; return the cluster's info."""
+    n_ok = n_failed = 0
+    with open_cluster(options.scheduler, options.workers, temp_root) as (client, cluster):
+        import distributed
+
+        dd: Any = distributed
+        planned = [
+            dataclasses.replace(j, numba_threads=cluster.numba_threads, temp_root=str(temp_root))
+            for j in todo
+        ]
+        futures = client.map(run_job, planned, pure=False)
+        by_future = dict(zip(futures, planned, strict=True))
+        try:
+            for future in dd.as_completed(futures):
+                job = by_future.pop(future)
+                try:
+                    out = future.result()
+                except Exception as exc:  # the worker died or the task could not run
+                    out = failed_output(job, exc, 0.0, "unknown")
+                future.release()
+                record = store_output(out_dir, out)
+                records.append(record)
+                if record.ok:
+                    n_ok += 1
+                else:
+                    n_failed += 1
+                report(skipped + n_ok + n_failed, n_failed, total, skipped)
+        except BaseException:
+            client.cancel(list(by_future))
+            raise
+    return cluster

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from converters.atomic import atomic_path
+from converters.atomic import StagedOutputs, check_output_paths
 from converters.errors import InputError
 from mcl.config import FilterConfig
 from mcl.types import OccupancyGrid, ScanSequence
@@ -153,6 +153,17 @@ def calibrate(options: CalibrateOptions, progress: Progress | None = None) -> Ca
     from pipeline.inputs import load_input
 
     start = time.perf_counter()
+    targets = {"config": options.output, "recording": options.recording}
+    wanted = {k: p for k, p in targets.items() if p is not None}
+    flags = {"config": "-o", "recording": "--recording"}
+    inputs = (options.trajectory, options.map_path, Path(options.input))
+    check_output_paths({flags[k]: p for k, p in wanted.items()}, inputs)
+    if (
+        options.plots_dir is not None
+        and options.plots_dir.exists()
+        and not options.plots_dir.is_dir()
+    ):
+        raise InputError(options.plots_dir, "--plots: is a file, not a folder")
     base = options.config if options.config is not None else load_config(options.config_path)
     warnings: list[str] = []
     if options.trajectory is None:
@@ -184,19 +195,19 @@ def calibrate(options: CalibrateOptions, progress: Progress | None = None) -> Ca
     if options.fit_motion and cal.motion is None:
         warnings.append("too few motion segments (< 10) to fit the odometry alphas")
     outcome = CalibrationOutcome(name, source, traj, cal, grid, scans, warnings=warnings)
-    if options.output is not None:
-        with atomic_path(options.output) as tmp_path:
-            tmp_path.write_text(config_text(outcome), encoding="utf-8")
-        outcome.outputs["config"] = options.output
-    if options.plots_dir is not None:
-        from pipeline.calibrate.plots import write_calibration_plots
+    with StagedOutputs(wanted) as staged:  # the config and recording replace their targets last
+        if options.output is not None:
+            staged.temp("config").write_text(config_text(outcome), encoding="utf-8")
+        if options.recording is not None:
+            from recordings.calibration import write_calibration_recording
 
-        for key, path in write_calibration_plots(outcome, options.plots_dir, options.z_stars_m):
-            outcome.outputs[key] = path
-    if options.recording is not None:
-        from recordings.calibration import write_calibration_recording
+            view = outcome_view(outcome, options.z_stars_m)
+            write_calibration_recording(staged.temp("recording"), view)
+        if options.plots_dir is not None:
+            from pipeline.calibrate.plots import write_calibration_plots
 
-        write_calibration_recording(options.recording, outcome_view(outcome, options.z_stars_m))
-        outcome.outputs["recording"] = options.recording
+            for key, path in write_calibration_plots(outcome, options.plots_dir, options.z_stars_m):
+                outcome.outputs[key] = path
+        outcome.outputs.update(staged.commit())
     outcome.seconds = time.perf_counter() - start
     return outcome

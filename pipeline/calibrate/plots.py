@@ -80,7 +80,7 @@ def plot_sensor_model(
     fig = _figure(13.0, 8.5)
     grid = fig.add_gridspec(
         2, 4, height_ratios=[1.35, 1.0], left=0.06, right=0.98, bottom=0.07, top=0.9,
-        hspace=0.3, wspace=0.35,
+        hspace=0.32, wspace=0.5,
     )  # fmt: skip
     ax_full = fig.add_subplot(grid[0, :2])
     ax_zoom = fig.add_subplot(grid[0, 2:])
@@ -108,7 +108,7 @@ def plot_sensor_model(
     ax_full.set_xlabel("measured range z (m)")
     ax_full.set_ylabel("density (1/m); max-range: probability")
     ax_full.set_title(f"p(z | z*), z* = {sl.z_star_m:g} m (log scale)", y=1.01)
-    ax_full.legend(fontsize=7, loc="upper center")
+    ax_full.legend(fontsize=8, loc="upper right")  # empty there: the peak is at z*
 
     # Zoom on the hit peak, linear scale.
     half = max(6.0 * sig, 0.5, 2.0 * sl.half_width_m)
@@ -126,7 +126,7 @@ def plot_sensor_model(
     ax_zoom.set_xlabel("measured range z (m)")
     ax_zoom.set_ylabel("density (1/m)")
     ax_zoom.set_title(f"around z* ({learned_label} sigma_hit = {sig:.3g} m)", y=1.01)
-    ax_zoom.legend(fontsize=7)
+    ax_zoom.legend(fontsize=8, loc="upper right")
 
     # The four components, each alone.
     specs = [("hit", "z_hit p_hit"), ("short", "z_short p_short"), ("max", "z_max (point mass)"),
@@ -154,7 +154,8 @@ def plot_sensor_model(
             ax.set_ylabel("density (1/m)")
             if key == "hit":
                 ax.set_xlim(lo, hi)
-            ax.legend(fontsize=7)
+            ax.ticklabel_format(axis="y", style="sci", scilimits=(-2, 3))  # short tick labels
+            ax.legend(fontsize=7, loc="upper right")
         ax.set_title(label, fontsize=10, y=1.01)
     p = sl.params
     fig.suptitle(

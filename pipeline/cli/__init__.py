@@ -2,9 +2,10 @@
 
 One module per command group (``run``: convert, run; ``config``; ``sim``: simulate, kidnap,
 evaluate; ``batch``: batch, report; ``calibrate``: calibrate, plot-sensor-model;
-``landmarks``: simulate-landmarks, run-landmarks). Every command imports its work when it runs,
-and option defaults are read from the settings dataclasses then (``pipeline.cli.defaults``), so
-importing this package imports no Numba module. Known input errors print as one line.
+``landmarks``: simulate-landmarks, run-landmarks; ``cache``: info, clear). Every command
+imports its work when it runs, and option defaults are read from the settings dataclasses
+then (``pipeline.cli.defaults``), so importing this package imports no Numba module. Known
+input errors print as one line.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import os
 
 import typer
 
-from pipeline.cli import batch, calibrate, config, landmarks, run, sim
+from pipeline.cli import batch, cache, calibrate, config, landmarks, run, sim
 
 __all__ = ["app", "main", "use_fast_threading_layer"]
 
@@ -26,7 +27,7 @@ app = typer.Typer(
     rich_markup_mode=None,  # plain click help: option names stay whole at 80 columns
 )
 
-for _module in (run, config, sim, batch, calibrate, landmarks):
+for _module in (run, config, sim, batch, calibrate, landmarks, cache):
     _module.register(app)
 
 

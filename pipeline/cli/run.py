@@ -167,6 +167,23 @@ def run(
             default_factory=FieldDefault(f"{_RUN}.estimate"),
         ),
     ],
+    spawn: Annotated[
+        bool,
+        typer.Option(
+            "--spawn",
+            help="Open a Rerun viewer and stream the run to it while it is processed (the "
+            "offline path is added when the run ends; the .rrd is still written).",
+        ),
+    ] = False,
+    connect: Annotated[
+        str | None,
+        typer.Option(
+            "--connect",
+            metavar="URL",
+            help="Stream the run to a running Rerun viewer, e.g. "
+            "rerun+http://127.0.0.1:9876/proxy (as --spawn).",
+        ),
+    ] = None,
     require_localized: Annotated[
         bool,
         typer.Option(
@@ -215,6 +232,7 @@ def run(
             initial_pose=pose,
             scans=parse_scan_range(scans) if scans is not None else None,
             estimate=parse_estimate(estimate),
+            live="spawn" if spawn else connect,
         )
         with console_progress(progress) as report:
             outcome = run_mcl(options, report)

@@ -8,7 +8,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from converters.atomic import atomic_path
+from converters.atomic import StagedOutputs, atomic_path, check_output_paths
 from converters.errors import InputError
 from mcl.types import OccupancyGrid
 from pipeline.report.plots import plot_convergence, plot_trajectories
@@ -102,7 +102,9 @@ def write_comparison_recording(
                 continue
             tr = load_trajectory(r)
             if tr is not None and tr[0].size:
-                tracks.append(ComparisonTrack(r.config, r.seed, tr[0], tr[1], r.success))
+                tracks.append(
+                    ComparisonTrack(r.config, r.seed, tr[0], tr[1], r.success, r.converged_index)
+                )
         logs.append(ComparisonLog(log, grids.get(log), tracks))
     return write_comparison(path, logs)
 
@@ -138,19 +140,36 @@ def write_report(
         raise InputError(truth_dir, "no such truth folder")
     rows = [with_truth(r, truth_dir) for r in collect_runs(results_dir)]
     groups = summarize(rows)
-    csv_path = _write_text(results_dir / SUMMARY_CSV, render_csv(groups))
-    md_path = _write_text(results_dir / SUMMARY_MD, render_markdown(groups, batch))
+    targets: dict[str, Path] = {
+        "csv": results_dir / SUMMARY_CSV,
+        "md": results_dir / SUMMARY_MD,
+    }
+    logs = sorted({r.log for r in rows})
+    if rows and plots:
+        for log in logs:
+            targets[f"traj {log}"] = results_dir / PLOTS / f"trajectories-{_safe(log)}.png"
+        targets["conv"] = results_dir / PLOTS / "convergence.png"
+    if rows and recording:
+        targets["comp"] = results_dir / COMPARISON_RRD
+    check_output_paths(targets)
     traj: list[Path] = []
     conv: Path | None = None
     comp: Path | None = None
-    if rows and (plots or recording):
-        grids = _grids(results_dir, rows)
-        if plots:
-            for log in sorted({r.log for r in rows}):
-                members = [r for r in rows if r.log == log]
-                out = results_dir / PLOTS / f"trajectories-{_safe(log)}.png"
-                traj.append(plot_trajectories(out, log, members, grids.get(log)))
-            conv = plot_convergence(results_dir / PLOTS / "convergence.png", rows)
-        if recording:
-            comp = write_comparison_recording(results_dir / COMPARISON_RRD, rows, grids)
+    with StagedOutputs(targets) as staged:  # every file replaces its target only at the end
+        _write_text(staged.temp("csv"), render_csv(groups))
+        _write_text(staged.temp("md"), render_markdown(groups, batch))
+        if rows and (plots or recording):
+            grids = _grids(results_dir, rows)
+            if plots:
+                for log in logs:
+                    members = [r for r in rows if r.log == log]
+                    plot_trajectories(staged.temp(f"traj {log}"), log, members, grids.get(log))
+                    traj.append(targets[f"traj {log}"])
+                plot_convergence(staged.temp("conv"), rows)
+                conv = targets["conv"]
+            if recording:
+                write_comparison_recording(staged.temp("comp"), rows, grids)
+                comp = targets["comp"]
+        staged.commit()
+    csv_path, md_path = targets["csv"], targets["md"]
     return ReportPaths(csv_path, md_path, tuple(traj), conv, comp, tuple(groups))

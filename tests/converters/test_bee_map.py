@@ -82,7 +82,7 @@ def test_wean_map() -> None:
         (ROWS, HEADER.replace("resolution        10", "resolution  ten"), "not a number", 3),
         (ROWS, HEADER.replace("global_map[0]: 4 3\n", ""), "no 'global_map[0]", None),
         (ROWS, HEADER.replace("global_map[0]: 4 3", "global_map[0]: 4"), "SIZE_Y SIZE_X", 7),
-        (ROWS, HEADER.replace("resolution        10", "resolution  0"), "positive", None),
+        (ROWS, HEADER.replace("resolution        10", "resolution  0"), "is outside", None),
     ],
 )
 def test_bad_maps(

@@ -119,3 +119,52 @@ def test_laser_offset_wraps(tmp_path: Path) -> None:
     x, y, theta = scan.laser_offset()
     assert (x, y) == (pytest.approx(0.25), pytest.approx(0.0, abs=1e-12))
     assert theta == pytest.approx(2 * math.pi - 6.2)
+
+
+@pytest.mark.parametrize(
+    ("line", "problem", "line_no"),
+    [
+        (L_LINE.replace(" 1.5", " 1e300"), "timestamp 1e300 s is outside", 2),
+        (O_LINE.replace("1.25", "-5"), "timestamp -5 s is outside", 2),
+        (O_LINE.replace("1.25", "1e10"), "timestamp 1e10 s is outside", 2),
+        (L_LINE.replace("L 100.0", "L 1e300"), "position 1e300 cm is beyond", 2),
+        (O_LINE.replace("0.5", "1e7"), "angle 1e7 rad is beyond", 2),
+    ],
+)
+def test_values_beyond_physical_limits(
+    tmp_path: Path, line: str, problem: str, line_no: int
+) -> None:
+    path = write_log(tmp_path, [O_LINE.replace("1.25", "1.0"), line])
+    with pytest.raises(InputError, match=problem) as info:
+        list(iter_records(path))
+    assert info.value.line == line_no
+
+
+def test_a_huge_timestamp_is_skipped_on_its_own_line(tmp_path: Path) -> None:
+    path = write_log(tmp_path, [O_LINE, L_LINE.replace(" 1.5", " 1e300"), L_LINE])
+    stats = ReadStats()
+    recs = list(iter_records(path, skip_bad_lines=True, stats=stats))
+    assert len(recs) == 2 and stats.n_skipped == 1 and ":2:" in stats.errors[0]
+
+
+def test_range_beyond_any_laser_is_a_max_reading(tmp_path: Path) -> None:
+    huge = L_LINE.replace(" 100 101 102 ", " 100 1e40 100000 ", 1)
+    path = write_log(tmp_path, [O_LINE, huge])
+    [_, scan] = list(iter_records(path))
+    assert isinstance(scan, LaserRecord)
+    assert np.isinf(scan.ranges_m[1]) and np.isinf(scan.ranges_m[2])
+    assert max_range_reading_m(path) == pytest.approx(2.79)
+
+
+@pytest.mark.parametrize(
+    "content",
+    [
+        b"\x1f\x8bgarbage" * 5,
+        gzip.compress("".join(f"O 1 2 3 {k}\n" for k in range(500)).encode())[:200],
+    ],
+)
+def test_damaged_gzip_is_one_input_error(tmp_path: Path, content: bytes) -> None:
+    path = tmp_path / "t.log.gz"
+    path.write_bytes(content)
+    with pytest.raises(InputError, match="damaged or truncated gzip"):
+        list(iter_records(path))

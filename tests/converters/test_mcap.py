@@ -271,6 +271,7 @@ def _robot_bag(with_chain: bool = True) -> bytes:
         scan = {
             "header": {"stamp": stamp(t), "frame_id": "lidar"},
             "angle_min": -1.0,
+            "angle_max": 1.0,
             "angle_increment": 0.5,
             "range_min": 0.1,
             "range_max": 10.0,

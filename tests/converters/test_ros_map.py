@@ -96,3 +96,47 @@ def test_bad_pgm(tmp_path: Path) -> None:
     (tmp_path / "m.pgm").write_bytes(b"P5\n2 2\n255\n\x00")
     with pytest.raises(InputError, match="expected 4"):
         read_ros_map(path)
+
+
+_GOOD_PGM = b"P5\n2 1\n255\n\xfe\x00"  # one free, one occupied pixel
+
+
+@pytest.mark.parametrize(
+    ("body", "problem"),
+    [
+        ("resolution: inf\norigin: [0, 0, 0]\n", "resolution inf m is outside"),
+        ("resolution: nan\norigin: [0, 0, 0]\n", "resolution nan m is outside"),
+        ("resolution: 1e-300\norigin: [0, 0, 0]\n", "resolution 1e-300 m is outside"),
+        ("resolution: 1\norigin: [nan, 0, 0]\n", "is not finite"),
+        ("resolution: 1\norigin: [1e300, 0, 0]\n", "is not finite or beyond"),
+        (
+            "resolution: 1\norigin: [0, 0, 0]\noccupied_thresh: 2.0\n",
+            "occupied_thresh 2 is outside",
+        ),
+        ("resolution: 1\norigin: [0, 0, 0]\nfree_thresh: nan\n", "free_thresh nan is outside"),
+    ],
+)
+def test_values_out_of_range(tmp_path: Path, body: str, problem: str) -> None:
+    (tmp_path / "m.pgm").write_bytes(_GOOD_PGM)
+    with pytest.raises(InputError, match=problem):
+        read_ros_map(write_yaml(tmp_path, "image: m.pgm\n" + body))
+
+
+@pytest.mark.parametrize(
+    ("pgm", "problem"),
+    [
+        (b"P5\n2 1\n255\n", "PGM has 0 pixels"),
+        (b"P5\n2 1\n255\n\x00\x00", "no free cell"),
+        (b"P5\n2 1\n255\n\xcd\xcd", "no free cell"),  # all unknown (205)
+    ],
+)
+def test_unusable_images(tmp_path: Path, pgm: bytes, problem: str) -> None:
+    (tmp_path / "m.pgm").write_bytes(pgm)
+    with pytest.raises(InputError, match=problem):
+        read_ros_map(write_yaml(tmp_path, "image: m.pgm\nresolution: 1\norigin: [0, 0, 0]\n"))
+
+
+def test_image_that_is_a_directory(tmp_path: Path) -> None:
+    (tmp_path / "m.pgm").mkdir()
+    with pytest.raises(InputError, match="is a directory"):
+        read_ros_map(write_yaml(tmp_path, "image: m.pgm\nresolution: 1\norigin: [0, 0, 0]\n"))

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import json
+import os
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -96,3 +99,118 @@ def test_unwritable_cache_still_returns_table(tmp_path: Path) -> None:
     blocker.write_text("not a folder")
     table = cache.load_or_build_range_table(small_grid(), 8, 1.0, cache_dir=blocker / "sub")
     assert table.ranges_cm.shape[1] == 8
+
+
+def test_cddt_build_then_hit_and_kinds(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from mcl.raycast.cddt import build_cddt
+
+    g = small_grid()
+    first = cache.load_or_build_cddt(g, 16, True, cache_dir=tmp_path)
+    expected = build_cddt(prepare_ray_map(g), 16, True)
+    assert first.z_q.tobytes() == expected.z_q.tobytes()
+    cache.load_or_build_cddt(g, 16, False, cache_dir=tmp_path)
+    kinds = sorted(e.kind for e in cache.list_entries(tmp_path))
+    assert kinds == ["cddt", "pcddt"]
+
+    def no_build(*args: object, **kwargs: object) -> None:
+        raise AssertionError("cache hit must not rebuild")
+
+    monkeypatch.setattr(cache, "build_cddt", no_build)
+    again = cache.load_or_build_cddt(g, 16, True, cache_dir=tmp_path)
+    assert again.pruned and again.z_q.tobytes() == first.z_q.tobytes()
+    assert again.offsets.tobytes() == first.offsets.tobytes()
+    assert again.occupied.tobytes() == first.occupied.tobytes()
+
+
+@pytest.mark.parametrize("damage", ["flip", "missing", "offsets"])
+def test_corrupt_cddt_entry_is_rebuilt(tmp_path: Path, damage: str) -> None:
+    g = small_grid()
+    good = cache.load_or_build_cddt(g, 16, False, cache_dir=tmp_path)
+    (entry,) = entries(tmp_path)
+    z = entry / "z_q.npy"
+    if damage == "flip":
+        data = bytearray(z.read_bytes())
+        data[-1] ^= 0x01
+        z.write_bytes(bytes(data))
+    elif damage == "missing":
+        (entry / "offsets.npy").unlink()
+    else:  # arrays consistent with their CRCs but not with each other
+        np.save(entry / "offsets.npy", good.offsets[:-1])
+        meta = json.loads((entry / "meta.json").read_text())
+        meta["offsets_shape"] = [good.offsets.size - 1]
+        meta["offsets_crc32"] = cache._crc(good.offsets[:-1])
+        (entry / "meta.json").write_text(json.dumps(meta))
+    again = cache.load_or_build_cddt(g, 16, False, cache_dir=tmp_path)
+    assert again.z_q.tobytes() == good.z_q.tobytes()
+    assert again.offsets.tobytes() == good.offsets.tobytes()
+
+
+def test_size_cap_evicts_least_recently_used(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    g = small_grid()
+    cache.load_or_build_range_table(g, 16, 3.0, cache_dir=tmp_path)
+    (a,) = entries(tmp_path)
+    size = cache.list_entries(tmp_path)[0].nbytes
+    os.utime(a, (1.0, 1.0))  # long unused
+    cache.load_or_build_range_table(g, 8, 3.0, cache_dir=tmp_path)
+    b = next(p for p in entries(tmp_path) if p != a)
+    os.utime(b, (2.0, 2.0))
+    cache.load_or_build_range_table(g, 16, 3.0, cache_dir=tmp_path)  # a hit: a is used now
+    assert a.stat().st_mtime > 2.0
+    # Room for two entries of this size: storing a third evicts b, the least recently used.
+    monkeypatch.setenv("MCL_CACHE_MAX_MB", str(2.5 * size / 1e6))
+    cache.load_or_build_range_table(g, 16, 2.0, cache_dir=tmp_path)
+    names = {p.name for p in entries(tmp_path)}
+    assert a.name in names and b.name not in names and len(names) == 2
+    assert sum(e.nbytes for e in cache.list_entries(tmp_path)) <= 2.5 * size
+    # An entry larger than the whole cap is not stored (and evicts nothing).
+    monkeypatch.setenv("MCL_CACHE_MAX_MB", str(0.5 * size / 1e6))
+    t = cache.load_or_build_range_table(g, 32, 3.0, cache_dir=tmp_path)
+    assert t.n_angles == 32 and {p.name for p in entries(tmp_path)} == names
+
+
+def test_cap_from_environment(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv("MCL_CACHE_MAX_MB", raising=False)
+    assert cache.cache_max_bytes() == int(cache.DEFAULT_MAX_MB * 1e6)
+    monkeypatch.setenv("MCL_CACHE_MAX_MB", "12.5")
+    assert cache.cache_max_bytes() == 12_500_000
+    monkeypatch.setenv("MCL_CACHE_MAX_MB", "lots")
+    assert cache.cache_max_bytes() == int(cache.DEFAULT_MAX_MB * 1e6)
+
+
+def test_clear_removes_entries_and_temporaries(tmp_path: Path) -> None:
+    g = small_grid()
+    cache.load_or_build_range_table(g, 16, 3.0, cache_dir=tmp_path)
+    cache.load_or_build_cddt(g, 16, True, cache_dir=tmp_path)
+    (tmp_path / ".range_table-x.tmp-abc").mkdir()  # a crashed writer's leftover
+    (tmp_path / "notes.txt").write_text("not ours")
+    n, nbytes = cache.clear_cache(tmp_path)
+    assert n == 2 and nbytes > 0
+    assert [p.name for p in entries(tmp_path)] == ["notes.txt"]
+    assert cache.clear_cache(tmp_path / "absent") == (0, 0)
+
+
+def test_pipeline_caches_what_auto_picks(tmp_path: Path) -> None:
+    """pipeline.run.prepare: "auto" within budget -> table entry; over it -> PCDDT entry."""
+    import dataclasses
+    import math
+    from types import SimpleNamespace
+
+    from mcl.config import FilterConfig
+    from pipeline.run import prepare
+
+    g = small_grid()
+    scans: Any = SimpleNamespace(angle_increment_rad=2 * math.pi / 16, range_max_m=3.0)
+    pm = prepare(g, scans, FilterConfig(), tmp_path / "a")
+    assert pm.ray_caster == "table" and pm.range_table is not None and pm.cddt is None
+    assert [e.kind for e in cache.list_entries(tmp_path / "a")] == ["range_table"]
+    tiny = dataclasses.replace(FilterConfig(), ray_caster_memory_mb=0.001)
+    pm = prepare(g, scans, tiny, tmp_path / "b")
+    assert pm.ray_caster == "exact" and pm.range_table is None and pm.cddt is None
+    assert cache.list_entries(tmp_path / "b") == []
+    table_mb = (int(g.free_mask().sum()) * 16 * 2 + 12 * 9 * 4) / 1e6
+    small = dataclasses.replace(FilterConfig(), ray_caster_memory_mb=table_mb * 0.99)
+    pm = prepare(g, scans, small, tmp_path / "c")
+    assert pm.ray_caster == "pcddt" and pm.cddt is not None and pm.cddt.pruned
+    assert [e.kind for e in cache.list_entries(tmp_path / "c")] == ["pcddt"]

@@ -198,3 +198,24 @@ def test_a_file_named_like_a_preset_wins(tmp_path: Path, monkeypatch: pytest.Mon
 def test_unknown_name_lists_the_presets(tmp_path: Path) -> None:
     with pytest.raises(InputError, match="shipped presets: kidnap"):
         pc.load_config(tmp_path / "nope.toml")
+
+
+@pytest.mark.parametrize(
+    ("text", "needle"),
+    [
+        ("[beam]\ntempering = inf\n", "[beam] tempering: must be a finite number"),
+        ("[motion]\nalpha1 = nan\n", "[motion] alpha1: must be a finite number"),
+        ("[filter]\noccupied_threshold = 2.0\n", "occupied_threshold must be a probability"),
+        ("[filter]\ninit_max_occupancy = 0.0\n", "init_max_occupancy must be a probability"),
+        ("[filter]\nresample_every_n = 0\n", "resample_every_n must be >= 1"),
+        ("[filter]\nresample_ess_fraction = -1.0\n", "resample_ess_fraction must be"),
+        ("[filter]\nagreement_tolerance_m = 0.0\n", "agreement_tolerance_m must be > 0"),
+        ("[beam]\ntable_resolution_m = 1e-9\n", "table_resolution_m >= 0.001"),
+    ],
+)
+def test_values_outside_their_range_are_errors(tmp_path: Path, text: str, needle: str) -> None:
+    path = tmp_path / "c.toml"
+    path.write_text(text)
+    with pytest.raises(InputError, match=r"c\.toml") as info:
+        pc.load_config(path)
+    assert needle in str(info.value)

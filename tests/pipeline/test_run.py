@@ -226,3 +226,49 @@ def test_prepare_builds_a_table_only_for_the_table_caster(
     assert kw["n_angles"] == 360
     assert kw["max_range_m"] == pytest.approx(min(scans.range_max_m, 655.0))
     assert kw["occupied_threshold"] == cfg.occupied_threshold
+
+
+def test_bad_output_path_fails_before_the_filter_and_changes_nothing(
+    small_log: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    old = tmp_path / "old.rrd"
+    old.write_text("the user's recording")
+    (tmp_path / "tdir").mkdir()
+
+    def no_filter(*args: Any, **kwargs: Any) -> None:
+        raise AssertionError("the filter must not start")
+
+    monkeypatch.setattr("mcl.localize.run_filter", no_filter)
+    for trajectory, problem in ((tmp_path / "tdir", "is a directory"), (old, "the same file")):
+        options = pr.RunOptions(
+            input=str(small_log), config=fast_config(500), output=old, trajectory=trajectory
+        )
+        with pytest.raises(InputError, match=problem):
+            pr.run(options)
+        assert old.read_text() == "the user's recording"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["old.rrd", "tdir"]
+
+
+def test_a_failing_output_leaves_every_target_as_it_was(
+    small_log: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    old_tum = tmp_path / "t.tum"
+    old_tum.write_text("old trajectory")
+
+    def broken(*args: Any, **kwargs: Any) -> None:
+        raise OSError(28, "No space left on device", str(tmp_path / "m.mcap"))
+
+    monkeypatch.setattr("converters.results_mcap.write_results_mcap", broken)
+    options = pr.RunOptions(
+        input=str(small_log), config=fast_config(500), record=False, trajectory=old_tum,
+        mcap_out=tmp_path / "m.mcap", summary_json=tmp_path / "s.json",
+    )  # fmt: skip
+    with pytest.raises(OSError, match="No space"):
+        pr.run(options)
+    assert old_tum.read_text() == "old trajectory"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["t.tum"]
+
+
+def test_negative_seed_is_an_input_error(small_log: Path) -> None:
+    with pytest.raises(InputError, match="--seed"):
+        pr.run(pr.RunOptions(input=str(small_log), config=fast_config(500), seed=-1))

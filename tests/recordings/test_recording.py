@@ -22,6 +22,7 @@ from mcl.localize import PreparedMap, prepare_map, run_filter
 from mcl.run import RunResult
 from mcl.types import OccupancyGrid, ScanSequence
 from recordings import rerun_recording as rrec
+from recordings import style
 from recordings.beams import HIT, MAX, SHORT, UNEXPLAINED, classify_beams
 from recordings.particles import ParticleHistory, particle_mass, thinning_indices
 from tests.recordings._data import fast_config, small_course_log
@@ -103,14 +104,14 @@ def test_entities_exist_with_one_row_per_scan(run: Run) -> None:
         assert "/" + entity in chunks, entity
     s = len(run.scans)
     per_step = [
-        "world/particles", "world/estimate", "world/estimate/heading",
-        "world/estimate/covariance", "world/estimate/trajectory", "world/scan/end_points",
+        "world/particles", "world/estimate", "world/estimate/halo", "world/estimate/heading",
+        "world/estimate/covariance", "world/scan/rays", "world/scan/end_points",
         "world/scan/expected", "metrics/n_particles", "metrics/spread_m", "metrics/compute_ms",
     ]  # fmt: skip
     for entity in per_step:
         steps = temporal_column(chunks["/" + entity], "step")
         assert sorted(steps) == list(range(s)), entity
-    ess_steps = temporal_column(chunks["/metrics/ess"], "step")
+    ess_steps = temporal_column(chunks["/metrics/ess_share"], "step")
     assert sorted(ess_steps) == np.flatnonzero(np.isfinite(run.result.ess)).tolist()
 
 
@@ -132,11 +133,16 @@ def test_particle_counts_and_beams_per_step(run: Run) -> None:
     expected = np.minimum(K, run.result.n_particles)
     assert [kept[i] for i in range(len(run.scans))] == expected.tolist()
     assert run.stats.n_particle_points == expected.sum()
-    ends = temporal_column(chunks["/world/scan/end_points"], "Points2D:positions")
-    ids = temporal_column(chunks["/world/scan/end_points"], "Points2D:class_ids")
-    assert all(len(e) == run.scans.n_beams for e in ends)
+    rays = temporal_column(chunks["/world/scan/rays"], "LineStrips2D:strips")
+    ids = temporal_column(chunks["/world/scan/rays"], "LineStrips2D:class_ids")
+    assert all(len(r) == run.scans.n_beams for r in rays)
     assert all(len(c) == run.scans.n_beams for c in ids)
     assert {v for row in ids for v in row} <= {HIT, SHORT, MAX, UNEXPLAINED}
+    # end points for the readings that have one (not max range), in the same class ids
+    ends = temporal_column(chunks["/world/scan/end_points"], "Points2D:class_ids")
+    n_max = [sum(v == MAX for v in row) for row in ids]
+    assert [len(e) for e in ends] == [run.scans.n_beams - m for m in n_max]
+    assert all(MAX not in row for row in ends)
 
 
 def test_estimate_positions_match_the_run(run: Run) -> None:
@@ -164,7 +170,10 @@ def test_static_map_blueprint_and_text(run: Run) -> None:
     assert len(reader.recordings()) == 1 and len(reader.blueprints()) == 1
     (info,) = chunks["/info"]
     text = info.to_record_batch().column("TextDocument:text").to_pylist()[0][0]
-    assert "# small" in text and "seed: 7" in text and "```toml" in text
+    assert "**small**" in text and "seed 7" in text and "| result | value | setting |" in text
+    (params,) = chunks["/parameters"]
+    text = params.to_record_batch().column("TextDocument:text").to_pylist()[0][0]
+    assert "```toml" in text and "[filter]" in text
 
 
 def test_world_is_flipped_so_map_y_points_up(run: Run) -> None:
@@ -216,6 +225,36 @@ def test_classes_on_a_wall() -> None:
     assert beams.classes[0].tolist() == [HIT, SHORT, MAX, UNEXPLAINED]
     assert beams.expected_m[0, 0] == pytest.approx(2.45, abs=1e-5)
     assert beams.counts() == {"hit": 1, "short": 1, "max": 1, "unexplained": 1}
+
+
+def test_rays_start_at_the_laser_and_max_readings_are_clipped(run: Run) -> None:
+    chunks = chunks_by_entity(run.path)["/world/scan/rays"]
+    rows = dict(
+        zip(
+            temporal_column(chunks, "step"),
+            temporal_column(chunks, "LineStrips2D:strips"),
+            strict=True,
+        )
+    )
+    ids = dict(
+        zip(
+            temporal_column(chunks, "step"),
+            temporal_column(chunks, "LineStrips2D:class_ids"),
+            strict=True,
+        )
+    )
+    beams = classify_beams(
+        run.scans, run.result.pose, run.grid, run.pm.agreement, run.cfg.agreement_tolerance_m,
+        run.cfg.occupied_threshold,
+    )  # fmt: skip
+    for i in (0, len(run.scans) - 1):
+        seg = np.array(rows[i], dtype=np.float64)  # (B, 2, 2)
+        laser = np.repeat(beams.laser_pose[i : i + 1, :2], len(seg), axis=0)
+        np.testing.assert_allclose(seg[:, 0], laser, atol=1e-4)
+        length = np.linalg.norm(seg[:, 1] - seg[:, 0], axis=1)
+        is_max = np.array(ids[i]) == MAX
+        np.testing.assert_allclose(length[is_max], style.MAX_RAY_DRAWN_M, rtol=1e-4)
+        np.testing.assert_allclose(seg[~is_max, 1], beams.end_points[i][~is_max], atol=1e-4)
 
 
 def test_thinning_is_deterministic_and_spread() -> None:
@@ -287,3 +326,50 @@ def test_the_challenger_cloud_is_recorded_while_there_is_one(run: Run, tmp_path:
     kept = {st: len(p or []) for st, p in zip(steps, positions, strict=True)}
     assert {st for st, n in kept.items() if n} == set(range(10, 20))
     assert all(kept[st] == K // 4 for st in range(10, 20))
+
+
+def test_legend_paths_moments_and_blueprint(run: Run, tmp_path: Path) -> None:
+    import dataclasses
+
+    from recordings.panel import moments
+    from tests.recordings.test_layout import blueprint_rows, views
+
+    s = len(run.scans)
+    result = dataclasses.replace(run.result, converged=np.arange(s) >= 20)  # converged at 20
+    beams = classify_beams(
+        run.scans, result.pose, run.grid, run.pm.agreement, run.cfg.agreement_tolerance_m,
+        run.cfg.occupied_threshold,
+    )  # fmt: skip
+    path = tmp_path / "conv.rrd"
+    rrec.write_recording(
+        path, scans=run.scans, result=result, grid=run.grid, beams=beams,
+        info=rrec.RecordingInfo("small", "x", 7, "", {}), particles=run.history,
+    )  # fmt: skip
+    chunks = chunks_by_entity(path)
+    (legend,) = chunks["/world/legend"]
+    labels = legend.to_record_batch().column("Points2D:labels").to_pylist()[0]
+    assert {"reported path / estimate", "online estimate", "dead reckoning", "scan: hit",
+            "scan: short", "scan: max (clipped)", "scan: random"} <= set(labels)  # fmt: skip
+    early = temporal_column(chunks["/world/reported_path/early"], "step")
+    late = temporal_column(chunks["/world/reported_path"], "step")
+    assert max(early) < 20 <= min(late) + 1 and max(late) == s - 1
+    strips = temporal_column(chunks["/world/reported_path"], "LineStrips2D:strips")
+    last = np.array(strips[int(np.argmax(late))][-1])
+    if not result.odometry_jump_m[-1] > 0.5:  # the last pose is on a drawn piece
+        np.testing.assert_allclose(last[-1], result.pose[-1, :2], atol=1e-4)
+    dr = temporal_column(chunks["/world/dead_reckoning"], "step")
+    assert min(dr) == 20
+    logged = [row[0] for row in temporal_column(chunks["/moments"], "TextLog:text")]
+    assert logged == [m.text for m in moments(result)] and "converged at scan 20" in logged[0]
+    assert temporal_column(chunks["/metrics/moments/converged"], "step") == [20]
+    # the covariance ellipse only where the filter is converged
+    cov = dict(
+        zip(
+            temporal_column(chunks["/world/estimate/covariance"], "step"),
+            temporal_column(chunks["/world/estimate/covariance"], "LineStrips2D:strips"),
+            strict=True,
+        )
+    )
+    assert all(not cov[i] for i in range(20))
+    found = views(blueprint_rows(path))
+    assert found["Map"][0] == "2D" and found["Run"][1] == "/info"

@@ -10,10 +10,12 @@ import numpy as np
 import pytest
 
 from mcl.config import FilterConfig
+from mcl.geometry import compose_delta
 from mcl.localize import prepare_map
 from mcl.offline.best_path import best_smoothed_path, path_scorer
 from mcl.offline.genealogy import GenealogyStep
 from mcl.offline.smoothing import SmoothingParams
+from mcl.offline.standing import first_moving_scan
 from mcl.particles import Particles
 from mcl.sensors.likelihood_field import LikelihoodFieldModel
 from mcl.types import F64, Scan, ScanSequence
@@ -139,7 +141,11 @@ def test_without_refinement_a_traced_copy_is_returned_as_it_is() -> None:
     scorer = path_scorer(pm, pf.config, pf.sensor, ROOM_GEOMETRY)
     path = best_smoothed_path(pf, s, s.ranges_m.astype(float), scorer, pm.agreement)
     copies = [np.stack([st.means[c] for st in pf.genealogy]) for c in range(2)]
-    assert any(np.array_equal(path[:, :2], c[:, :2]) for c in copies)
+    m = first_moving_scan(s.odom, pf.config.motion)  # before it: the standing start
+    assert 0 < m < len(s)
+    assert any(np.array_equal(path[m:, :2], c[m:, :2]) for c in copies)
+    for i in range(m):
+        np.testing.assert_array_equal(path[i], compose_delta(path[m], s.odom[m], s.odom[i]))
     assert np.median(np.hypot(*(path[:, :2] - truth[:, :2]).T)) > 0.03
 
 

@@ -20,8 +20,13 @@ WEAN_PATHS = (
 RES = 0.1
 MAX_R = 5.0
 # Absolute tolerance (m) against the hand-computed exact range, per caster. Starts are cell
-# centres and angles are table bins, so the table is exact up to its centimetre rounding.
-HAND_TOL = {"exact": 1e-9, "table": 0.005 + 1e-6, "bresenham": 0.1, "marching": 0.1}
+# centres and angles are table bins, so the table is exact up to its centimetre rounding;
+# "auto" picks the table on a grid this small. The CDDTs snap the start across the ray to
+# its row's centre line (half a cell).
+HAND_TOL = {
+    "exact": 1e-9, "table": 0.005 + 1e-6, "bresenham": 0.1, "marching": 0.1, "cddt": 0.05,
+    "pcddt": 0.05, "auto": 0.005 + 1e-6,
+}  # fmt: skip
 
 
 def hand_grid() -> OccupancyGrid:

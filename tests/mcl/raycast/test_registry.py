@@ -15,8 +15,9 @@ from tests.mcl.raycast._grids import HAND_CASES, HAND_TOL, MAX_R, hand_grid, ran
 
 
 def test_registry_names_and_tolerances() -> None:
-    assert set(RAY_CASTERS) == {"exact", "bresenham", "marching", "table"}
-    assert set(HAND_TOL) == set(RAY_CASTERS)
+    assert set(RAY_CASTERS) == {"exact", "bresenham", "marching", "table", "cddt", "pcddt"}
+    assert CASTER_NAMES == ("auto", *RAY_CASTERS)
+    assert set(HAND_TOL) == set(CASTER_NAMES)
     for name, caster in RAY_CASTERS.items():
         assert caster.name == name and callable(caster.cast_many)
 
@@ -58,6 +59,9 @@ WEAN_BOUNDS = {  # name: (min share within 0.1 m, max p99 abs error m)
     "marching": (0.95, 0.5),
     "table": (0.82, 3.0),
     "bresenham": (0.78, 3.0),
+    "cddt": (0.78, 6.0),
+    "pcddt": (0.78, 6.0),
+    "auto": (0.82, 3.0),
 }
 
 

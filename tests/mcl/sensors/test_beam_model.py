@@ -94,3 +94,36 @@ def test_a_beam_model_needs_a_caster_or_a_table() -> None:
     adm = Admissible(np.ones((2, 2), dtype=np.uint8), 0.5, 0.0, 0.0)
     with pytest.raises(ValueError, match="caster or a range table"):
         BeamModel(FilterConfig().beam, ROOM_GEOMETRY, adm)
+
+
+def test_auto_picks_the_table_or_the_pcddt_by_budget(room: OccupancyGrid) -> None:
+    """ "auto": the range table when it fits the budget, else the PCDDT (the sensor's caster)."""
+    from dataclasses import replace
+
+    from mcl.localize import make_sensor, resolve_ray_caster
+    from mcl.raycast.cddt import estimate_cddt_nbytes
+    from mcl.raycast.registry import table_nbytes
+    from mcl.raycast.table import table_settings
+
+    cfg = FilterConfig()
+    inc = ROOM_GEOMETRY.angle_increment_rad
+    assert cfg.ray_caster == "auto"
+    assert resolve_ray_caster(room, cfg, inc)[0] == "table"
+    n_angles, _ = table_settings(inc, ROOM_GEOMETRY.range_max_m)
+    occ = room.occupied_mask(cfg.occupied_threshold).astype(np.uint8)
+    table_b = table_nbytes(int(room.free_mask(cfg.occupied_threshold).sum()), n_angles, room.shape)
+    cddt_b = estimate_cddt_nbytes(occ, n_angles)
+    assert cddt_b < table_b
+    small = replace(cfg, ray_caster_memory_mb=(cddt_b + table_b) / 2e6)
+    name, reason = resolve_ray_caster(room, small, inc)
+    assert name == "pcddt" and "budget" in reason
+    sensor = make_sensor(prepare_map(room, small), small, ROOM_GEOMETRY)
+    assert isinstance(sensor, BeamModel) and sensor.range_table is None
+    assert sensor.caster is not None and sensor.caster.name == "pcddt"
+    with pytest.raises(ValueError, match="ray_caster_memory_mb"):
+        replace(cfg, ray_caster_memory_mb=0.0)
+    # A configured "table" over the budget is refused, never built.
+    table_small = replace(small, ray_caster="table")
+    with pytest.raises(ValueError, match="range table of this map would take"):
+        resolve_ray_caster(room, table_small, inc)
+    assert resolve_ray_caster(room, replace(cfg, ray_caster="table"), inc)[0] == "table"

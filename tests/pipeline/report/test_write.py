@@ -171,7 +171,9 @@ def test_write_report_files_plots_and_comparison(results: Path) -> None:
     tracks = {f"/L/A/seed-{s}" for s in range(4)} | {"/L/B/seed-0"}
     assert tracks <= set(chunks) and "/L/B/seed-1" not in chunks  # the failed run has none
     strip = chunks["/L/A/seed-1"][0].to_record_batch().column("LineStrips2D:strips")
-    np.testing.assert_allclose(np.array(strip.to_pylist()[0][0]), pose(1.0)[:, :2], atol=1e-5)
+    np.testing.assert_allclose(
+        np.array(strip.to_pylist()[0][0]), pose(1.0)[A_CONVERGED[1] :, :2], atol=1e-5
+    )  # the converged stretch; the path before convergence is a faint strip of its own
     n_rows = sum(len(c.to_record_batch()) for c in chunks["/L/A/seed-1/pose"] if not c.is_static)
     assert n_rows == S
 
