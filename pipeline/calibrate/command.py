@@ -156,14 +156,22 @@ def calibrate(options: CalibrateOptions, progress: Progress | None = None) -> Ca
     targets = {"config": options.output, "recording": options.recording}
     wanted = {k: p for k, p in targets.items() if p is not None}
     flags = {"config": "-o", "recording": "--recording"}
-    inputs = (options.trajectory, options.map_path, Path(options.input))
-    check_output_paths({flags[k]: p for k, p in wanted.items()}, inputs)
     if (
         options.plots_dir is not None
         and options.plots_dir.exists()
         and not options.plots_dir.is_dir()
     ):
         raise InputError(options.plots_dir, "--plots: is a file, not a folder")
+    plot_keys: list[str] = []
+    if options.plots_dir is not None:
+        from pipeline.calibrate.plots import calibration_plot_files
+
+        for key, name in calibration_plot_files(options.z_stars_m).items():
+            wanted[key] = options.plots_dir / name
+            flags[key] = f"--plots ({name})"
+            plot_keys.append(key)
+    inputs = (options.trajectory, options.map_path, Path(options.input))
+    check_output_paths({flags[k]: p for k, p in wanted.items()}, inputs)
     base = options.config if options.config is not None else load_config(options.config_path)
     warnings: list[str] = []
     if options.trajectory is None:
@@ -195,7 +203,7 @@ def calibrate(options: CalibrateOptions, progress: Progress | None = None) -> Ca
     if options.fit_motion and cal.motion is None:
         warnings.append("too few motion segments (< 10) to fit the odometry alphas")
     outcome = CalibrationOutcome(name, source, traj, cal, grid, scans, warnings=warnings)
-    with StagedOutputs(wanted) as staged:  # the config and recording replace their targets last
+    with StagedOutputs(wanted) as staged:  # every output replaces its target last, all at once
         if options.output is not None:
             staged.temp("config").write_text(config_text(outcome), encoding="utf-8")
         if options.recording is not None:
@@ -203,11 +211,11 @@ def calibrate(options: CalibrateOptions, progress: Progress | None = None) -> Ca
 
             view = outcome_view(outcome, options.z_stars_m)
             write_calibration_recording(staged.temp("recording"), view)
-        if options.plots_dir is not None:
+        if plot_keys:
             from pipeline.calibrate.plots import write_calibration_plots
 
-            for key, path in write_calibration_plots(outcome, options.plots_dir, options.z_stars_m):
-                outcome.outputs[key] = path
+            temps = {k: staged.temp(k) for k in plot_keys}
+            write_calibration_plots(outcome, temps, options.z_stars_m)
         outcome.outputs.update(staged.commit())
     outcome.seconds = time.perf_counter() - start
     return outcome

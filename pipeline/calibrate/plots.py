@@ -12,7 +12,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -29,6 +29,7 @@ if TYPE_CHECKING:
     from pipeline.calibrate.command import CalibrationOutcome
 
 __all__ = [
+    "calibration_plot_files",
     "plot_config_sensor_model",
     "plot_parameters",
     "plot_sensor_model",
@@ -214,30 +215,42 @@ def plot_parameters(
     return _save(fig, Path(path))
 
 
+def calibration_plot_files(z_stars_m: Sequence[float]) -> dict[str, str]:
+    """Return output key -> file name of the calibration plots for the given z* (m)."""
+    out = {
+        f"plot sensor_model_z{float(z):g}m": f"sensor_model_z{float(z):g}m.png" for z in z_stars_m
+    }
+    out["plot parameters"] = "parameters.png"
+    return out
+
+
 def write_calibration_plots(
-    outcome: CalibrationOutcome, directory: Path, z_stars_m: Sequence[float]
+    outcome: CalibrationOutcome, paths: Mapping[str, Path], z_stars_m: Sequence[float]
 ) -> list[tuple[str, Path]]:
-    """Write ``sensor_model_z<z*>m.png`` per z* and ``parameters.png``; return (key, path)."""
+    """Write each plot of ``calibration_plot_files`` to ``paths[key]``; return (key, path).
+
+    One ``sensor_model_z<z*>m`` per z* (the learned model beside the base one) and
+    ``parameters``; ``paths`` may be temporaries that the caller renames when all are done.
+    """
     cal = outcome.calibration
-    d = Path(directory)
     zs = tuple(float(z) for z in z_stars_m)
     learned = model_slices(cal.beam.params, cal.readings, zs)
     before = model_slices(BeamIntrinsics.from_beam_params(cal.before.beam), cal.readings, zs)
     out: list[tuple[str, Path]] = []
-    for a, b in zip(learned, before, strict=True):
-        name = f"sensor_model_z{a.z_star_m:g}m"
+    for z, a, b in zip(zs, learned, before, strict=True):
+        key = f"plot sensor_model_z{z:g}m"
         path = plot_sensor_model(
             a,
-            d / f"{name}.png",
+            Path(paths[key]),
             before=b,
             title=f"{outcome.log_name}: learned beam model",
         )
-        out.append((f"plot {name}", path))
+        out.append((key, path))
     ll = cal.beam.log_likelihood / max(cal.beam.n_measurements, 1)
     path = plot_parameters(
         cal.before,
         cal.learned,
-        d / "parameters.png",
+        Path(paths["plot parameters"]),
         log_likelihood_per_reading=ll,
         title=f"{outcome.log_name}: calibrated vs base parameters",
     )

@@ -147,6 +147,13 @@ def test_beam_table_layout_and_bins(params_table: tuple[BeamModelParams, BeamTab
     assert got[0] == t32.n_bins - 1
 
 
+@pytest.mark.parametrize("range_max_m", [0.0, -1.0, 656.0, 1e6, math.inf, math.nan])
+def test_the_beam_table_is_sized_by_the_declared_maximum_only(range_max_m: float) -> None:
+    """No table from a range beyond the sensor's limit (a single reading never sizes it)."""
+    with pytest.raises(ValueError, match="range_max_m must be in"):
+        build_beam_table(BeamModelParams(), range_max_m)
+
+
 def test_beam_table_equals_the_formula_at_bin_centres(
     params_table: tuple[BeamModelParams, BeamTable],
 ) -> None:

@@ -171,6 +171,37 @@ def test_cli_calibrate_writes_config_plots_and_recording(data: Slice, tmp_path: 
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cal.rrd", "plots", "sensor.toml"]
 
 
+def test_a_failing_plot_leaves_every_target_as_it_was(
+    data: Slice, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The plots are staged with the config: one failing plot writes none of the outputs."""
+    from pipeline.calibrate import plots
+
+    out = tmp_path / "sensor.toml"
+    out.write_text("# the user's file\n", encoding="utf-8")
+
+    def fail(*args: object, **kwargs: object) -> Path:
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(plots, "plot_parameters", fail)
+    result = CliRunner().invoke(
+        app,
+        [
+            "calibrate", str(data.log), "--trajectory", str(data.trajectory), "-o", str(out),
+            "--plots", str(tmp_path / "plots"), "--z-star", "5", "--no-progress", "--no-motion",
+        ],
+    )  # fmt: skip
+    assert result.exit_code == 1, result.output
+    assert out.read_text(encoding="utf-8") == "# the user's file\n"
+    left = (
+        sorted(p.name for p in (tmp_path / "plots").iterdir())
+        if (tmp_path / "plots").exists()
+        else []
+    )
+    assert left == []  # no plot, no temporary
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name != "plots") == ["sensor.toml"]
+
+
 def test_cli_calibrate_rejects_a_trajectory_of_other_times(data: Slice, tmp_path: Path) -> None:
     other = write_tum(tmp_path / "other.tum", data.scans.t_ns + 3_000_000, data.pose)  # 3 ms
     result = CliRunner().invoke(
