@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import contextlib
 import os
+import signal
 import tempfile
+import threading
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -95,13 +97,18 @@ class StagedOutputs:
         return Path(tmp)
 
     def commit(self) -> dict[str, Path]:
-        """Rename every written temporary onto its target; return key -> target written."""
+        """Rename every written temporary onto its target; return key -> target written.
+
+        SIGINT and SIGTERM wait until the renames are done (they are delivered right after),
+        so a signal cannot leave some targets new and others old.
+        """
         done: dict[str, Path] = {}
-        for key, tmp in list(self._temps.items()):
-            os.chmod(tmp, 0o644)
-            os.replace(tmp, self.targets[key])
-            del self._temps[key]
-            done[key] = self.targets[key]
+        with _signals_held():
+            for key, tmp in list(self._temps.items()):
+                os.chmod(tmp, 0o644)
+                os.replace(tmp, self.targets[key])
+                del self._temps[key]
+                done[key] = self.targets[key]
         return done
 
     def discard(self) -> None:
@@ -116,3 +123,27 @@ class StagedOutputs:
 
     def __exit__(self, *exc: object) -> None:
         self.discard()
+
+
+@contextlib.contextmanager
+def _signals_held() -> Iterator[None]:
+    """Defer SIGINT and SIGTERM to the end of the block, then deliver the first one.
+
+    Python runs signal handlers in the main thread: elsewhere the block is a no-op.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    pending: list[int] = []
+
+    def defer(signum: int, frame: object) -> None:
+        pending.append(signum)
+
+    old = {s: signal.signal(s, defer) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, handler in old.items():
+            signal.signal(s, handler if handler is not None else signal.SIG_DFL)
+        if pending:
+            signal.raise_signal(pending[0])

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import math
 
+from mcl.types import MAX_RANGE_M
+
 __all__ = [
     "MAX_ABS_ANGLE_RAD",
     "MAX_ABS_POSITION_M",
@@ -27,8 +29,7 @@ MAX_ABS_POSITION_M = 1.0e6
 """Largest |x| or |y| of a pose or map origin (1000 km)."""
 MAX_ABS_ANGLE_RAD = 1.0e6
 """Largest |theta| of a pose (unwrapped headings are allowed, absurd ones are not)."""
-MAX_RANGE_M = 655.0
-"""Longest range a laser may declare as its maximum (the range table stores uint16 centimetres)."""
+# MAX_RANGE_M (mcl.types): the longest range a laser may declare as its maximum.
 MIN_RESOLUTION_M = 1.0e-3
 """Finest map resolution (1 mm per cell)."""
 MAX_RESOLUTION_M = 100.0

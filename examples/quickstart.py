@@ -15,7 +15,7 @@ config = FilterConfig()  # beam model on a range table built in memory, global i
 result = run_filter(log.scans, prepare_map(log.grid, config), config, seed=0)
 x, y, theta = result.pose[-1]
 agreement = float(np.nanmedian(result.scan_agreement[-50:]))
-localized = result.converged_index >= 0 and agreement >= 0.8
+localized = result.converged_index >= 0 and agreement >= 0.85
 print(f"final pose: x = {x:.2f} m, y = {y:.2f} m, theta = {np.degrees(theta):.1f} deg")
 print(f"scan agreement (median of the last 50 scans): {agreement:.3f}")
 print("localized" if localized else "not localized")

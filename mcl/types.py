@@ -12,6 +12,9 @@ F32 = NDArray[np.float32]
 I64 = NDArray[np.int64]
 B1 = NDArray[np.bool_]
 
+MAX_RANGE_M = 655.0
+"""Longest range (m) any structure stores: ranges are kept as uint16 centimetres."""
+
 
 @dataclass(frozen=True)
 class OccupancyGrid:

@@ -14,6 +14,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
+import math
 import os
 import shutil
 import tempfile
@@ -61,12 +62,18 @@ def default_cache_dir() -> Path:
 
 def cache_max_bytes() -> int:
     """Return the cache's size cap in bytes: ``$MCL_CACHE_MAX_MB`` MB, else DEFAULT_MAX_MB."""
-    text = os.environ.get(_ENV_MAX, "")
+    from converters.errors import InputError
+
+    text = os.environ.get(_ENV_MAX, "").strip()
+    if not text:
+        return int(DEFAULT_MAX_MB * 1e6)
     try:
-        mb = float(text) if text else DEFAULT_MAX_MB
+        mb = float(text)
     except ValueError:
-        mb = DEFAULT_MAX_MB
-    return int(max(mb, 0.0) * 1e6)
+        raise InputError(_ENV_MAX, f"not a number: {text[:30]!r}") from None
+    if not (math.isfinite(mb) and mb >= 0):
+        raise InputError(_ENV_MAX, f"must be a finite number of MB >= 0, got {text[:30]!r}")
+    return int(mb * 1e6)
 
 
 @dataclass(frozen=True)
@@ -303,6 +310,7 @@ def load_or_build_range_table(
     ``prepare_ray_map(grid, occupied_threshold)``. Arrays are loaded fully into memory
     (writable, C-contiguous). An unwritable cache folder only costs the rebuild next time.
     """
+    cache_max_bytes()  # a bad MCL_CACHE_MAX_MB fails before the build
     key = range_table_key(grid, n_angles, max_range_m, occupied_threshold)
     root = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     entry = root / f"range_table-{key}"
@@ -355,6 +363,7 @@ def load_or_build_cddt(
     cache_dir: Path | None = None,
 ) -> Cddt:
     """Return the (P)CDDT of ``grid`` from the disk cache, building and storing it if absent."""
+    cache_max_bytes()  # a bad MCL_CACHE_MAX_MB fails before the build
     key = cddt_key(grid, n_angles, pruned, occupied_threshold)
     root = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     entry = root / f"{'pcddt' if pruned else 'cddt'}-{key}"

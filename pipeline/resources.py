@@ -14,9 +14,11 @@ import math
 import os
 from dataclasses import dataclass
 
+import numpy as np
+
 from converters.errors import InputError
 from mcl.config import FilterConfig
-from mcl.types import OccupancyGrid, ScanSequence
+from mcl.types import MAX_RANGE_M, OccupancyGrid, ScanSequence
 
 __all__ = [
     "LIMIT_ENV",
@@ -33,7 +35,6 @@ _GB = 1024**3
 _BASE_BYTES = 400 * 1024**2  # interpreter, Numba, mcap, numpy and the input (measured ~0.3 GiB)
 _BYTES_PER_PARTICLE = 160  # measured ~120 at the peak of a 2 M-particle run, plus a margin
 _BYTES_PER_CELL = 48  # occupancy, unknown, free and distance arrays, cell index
-_TABLE_MAX_RANGE_M = 655.0  # the range table's cap (uint16 centimetres)
 
 
 class ResourceError(InputError):
@@ -91,7 +92,7 @@ def estimate_memory(
         map_arrays = int(grid.occupancy.size) * _BYTES_PER_CELL
     if scans is not None and cfg.sensor_model == "beam":
         b = cfg.beam
-        n_bins = int(min(float(scans.range_max_m), _TABLE_MAX_RANGE_M) / b.table_resolution_m) + 2
+        n_bins = int(min(float(scans.range_max_m), MAX_RANGE_M) / b.table_resolution_m) + 2
         n_tables = 1 if b.sigma_hit_global_m == b.sigma_hit_m else 2
         beam_tables = n_tables * n_bins * n_bins * 4
         if grid is not None and cfg.ray_caster in ("table", "auto"):
@@ -100,6 +101,12 @@ def estimate_memory(
             range_table = 2 * n_free * n_angles * 2
             if cfg.ray_caster == "auto":  # never a structure over the ray-casting budget
                 range_table = min(range_table, 2 * int(cfg.ray_caster_memory_mb * 1e6))
+        elif grid is not None and cfg.ray_caster in ("cddt", "pcddt"):
+            from mcl.raycast.cddt import estimate_cddt_nbytes
+
+            n_angles = max(1, round(2.0 * math.pi / abs(scans.angle_increment_rad)))
+            occupied = grid.occupied_mask(cfg.occupied_threshold).astype(np.uint8)
+            range_table = 2 * estimate_cddt_nbytes(occupied, n_angles)  # built, then stored
     return MemoryEstimate(particles, beam_tables, range_table, map_arrays)
 
 

@@ -29,7 +29,7 @@ from mcl.estimation.estimate import Estimate
 from mcl.filter import ParticleFilter
 from mcl.localize import PreparedMap
 from mcl.run import RunResult
-from mcl.types import OccupancyGrid, ScanSequence
+from mcl.types import MAX_RANGE_M, OccupancyGrid, ScanSequence
 from pipeline.inputs import LoadedInput, load_input
 from pipeline.progress import Progress
 from pipeline.resources import check_memory
@@ -49,7 +49,6 @@ __all__ = [
 DEFAULT_LOG = "robotdata1"
 DEFAULT_MAX_RECORDED_PARTICLES = 2000
 ESTIMATES = ("smoothed", "online")
-_TABLE_MAX_RANGE_M = 655.0  # uint16 centimetres
 
 if TYPE_CHECKING:
     from recordings.live import LiveStream
@@ -169,7 +168,7 @@ def prepare(
             table = load_or_build_range_table(
                 grid,
                 n_angles=n_angles,
-                max_range_m=min(float(scans.range_max_m), _TABLE_MAX_RANGE_M),
+                max_range_m=min(float(scans.range_max_m), MAX_RANGE_M),
                 occupied_threshold=cfg.occupied_threshold,
                 cache_dir=cache_dir,
             )
@@ -303,7 +302,8 @@ def run(options: RunOptions, progress: Progress | None = None) -> RunOutcome:
     check_memory(cfg)
     initial = np.asarray(options.initial_pose, dtype=np.float64) if options.initial_pose else None
     smooth = options.estimate == "smoothed"
-    with StagedOutputs({}) as staged, _workdir() as workdir:
+    _check_explicit_outputs(options)  # before any work; the default -o needs the log's name
+    with StagedOutputs({}) as staged, _workdir() as workdir, contextlib.ExitStack() as closing:
         report("load", 0, 1)
         loaded = _load(options, workdir)
         scans = loaded.scans
@@ -321,6 +321,8 @@ def run(options: RunOptions, progress: Progress | None = None) -> RunOutcome:
         timings.prepare = time.perf_counter() - t
 
         live = _open_live(options, loaded)
+        if live is not None:  # a failed or interrupted run still closes the viewer's stream
+            closing.callback(live.close)
         want_particles = options.record or options.mcap_out is not None
         history = ParticleHistory(options.max_recorded_particles) if want_particles else None
         total = len(scans)
@@ -393,7 +395,18 @@ def run(options: RunOptions, progress: Progress | None = None) -> RunOutcome:
         if options.summary_json is not None:
             _write_json(staged.temp("summary"), summary)
         staged.commit()  # every output is complete: all of them replace their targets now
+        closing.pop_all()  # the stream was finished with the recording
     return RunOutcome(loaded, cfg, result, summary, timings, outputs)
+
+
+def _check_explicit_outputs(options: RunOptions) -> None:
+    """Check the output paths given explicitly (``check_output_paths``) before loading."""
+    given = {"-o": options.output if options.record else None, "--trajectory": options.trajectory,
+             "--mcap-out": options.mcap_out, "--summary-json": options.summary_json}  # fmt: skip
+    wanted = {flag: p for flag, p in given.items() if p is not None}
+    if wanted:
+        source = Path(options.input)
+        check_output_paths(wanted, (source if source.exists() else None, options.map_path))
 
 
 def _output_targets(options: RunOptions, loaded: LoadedInput) -> dict[str, Path]:

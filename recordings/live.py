@@ -29,10 +29,10 @@ from recordings.rerun_recording import (
     APPLICATION_ID,
     SCAN_TIME,
     RecordingInfo,
-    _log_all,
-    _time_columns,
     blueprint_for,
+    log_all,
     log_styles,
+    time_columns,
 )
 from recordings.scene import log_map, log_world_frame
 
@@ -125,7 +125,7 @@ class LiveStream:
         if not self._steps:
             return
         idx = np.asarray(self._steps, dtype=np.int64)
-        times = _time_columns(self.scans.t_ns[idx], idx)
+        times = time_columns(self.scans.t_ns[idx], idx)
         rec = self.rec
         xy = np.concatenate([c[0] for c in self._cloud])
         colors = style.weight_colors(np.concatenate([c[1] for c in self._cloud]))
@@ -154,7 +154,7 @@ class LiveStream:
             if ok.any():
                 rec.send_columns(
                     f"metrics/live/{key}",
-                    indexes=_time_columns(self.scans.t_ns[idx[ok]], idx[ok]),
+                    indexes=time_columns(self.scans.t_ns[idx[ok]], idx[ok]),
                     columns=rr.Scalars.columns(scalars=values[ok, k]),
                 )
         self._steps, self._pose, self._cloud, self._rays, self._scalars = [], [], [], [], []
@@ -166,7 +166,7 @@ class LiveStream:
         """Send the offline results into the live recording, zoom to the paths, close it."""
         self._send()
         rec = self.rec
-        _log_all(rec, self.scans, result, self.grid, beams, info, None, expected_ranges)
+        log_all(rec, self.scans, result, self.grid, beams, info, None, expected_ranges)
         rec.send_blueprint(blueprint_for(self.grid, result), make_active=True)
         rec.flush()
         rec.disconnect()

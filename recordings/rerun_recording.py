@@ -126,7 +126,7 @@ class RecordingStats:
     n_particle_points: int
 
 
-def _time_columns(t_ns: NDArray[np.int64], steps: NDArray[np.int64]) -> list[Any]:
+def time_columns(t_ns: NDArray[np.int64], steps: NDArray[np.int64]) -> list[Any]:
     import rerun as rr
 
     if t_ns.size and int(t_ns.min()) > _EPOCH_THRESHOLD_NS:
@@ -188,7 +188,7 @@ def write_recording(
         try:
             rec.save(str(tmp), default_blueprint=blueprint_for(grid, result))
             rec.send_recording_name(f"{info.log_name} seed {info.seed}")
-            n_points = _log_all(rec, scans, result, grid, beams, info, particles, expected_ranges)
+            n_points = log_all(rec, scans, result, grid, beams, info, particles, expected_ranges)
             rec.flush()
         except BaseException:
             with contextlib.suppress(Exception):
@@ -299,13 +299,13 @@ def _log_paths(rec: Any, scans: ScanSequence, result: RunResult) -> None:
         rows, strips, counts = growing_strips(pose[:, :2], lo, hi, breaks)
         rec.send_columns(
             entity,
-            indexes=_time_columns(result.t_ns[rows], rows),
+            indexes=time_columns(result.t_ns[rows], rows),
             columns=rr.LineStrips2D.columns(strips=strips).partition(counts),
         )
     if result.online_pose is not None:
         rec.send_columns(
             "world/online_estimate",
-            indexes=_time_columns(result.t_ns, np.arange(s, dtype=np.int64)),
+            indexes=time_columns(result.t_ns, np.arange(s, dtype=np.int64)),
             columns=rr.Points2D.columns(positions=result.online_pose[:, :2]),
         )
         if ci >= 0 and s - ci >= 2:
@@ -318,7 +318,7 @@ def _log_paths(rec: Any, scans: ScanSequence, result: RunResult) -> None:
             rows, strips, counts = growing_strips(on[:, :2], ci, s, jump_breaks(jump, JUMP_M))
             rec.send_columns(
                 "world/online_estimate/path",
-                indexes=_time_columns(result.t_ns[rows], rows),
+                indexes=time_columns(result.t_ns[rows], rows),
                 columns=rr.LineStrips2D.columns(strips=strips).partition(counts),
             )
     first, dr = dead_reckoning(scans.odom, pose, result.converged)
@@ -326,7 +326,7 @@ def _log_paths(rec: Any, scans: ScanSequence, result: RunResult) -> None:
         rows, strips, counts = growing_strips(dr[:, :2], first, s, np.zeros(s, dtype=np.bool_))
         rec.send_columns(
             "world/dead_reckoning",
-            indexes=_time_columns(result.t_ns[rows], rows),
+            indexes=time_columns(result.t_ns[rows], rows),
             columns=rr.LineStrips2D.columns(strips=strips).partition(counts),
         )
 
@@ -410,7 +410,7 @@ def _log_scan(rec: Any, beams: BeamClasses, times: list[Any], expected_ranges: b
         )  # fmt: skip
 
 
-def _log_all(
+def log_all(
     rec: Any,
     scans: ScanSequence,
     result: RunResult,
@@ -425,7 +425,7 @@ def _log_all(
 
     s = len(result.t_ns)
     steps = np.arange(s, dtype=np.int64)
-    times = _time_columns(result.t_ns, steps)
+    times = time_columns(result.t_ns, steps)
     log_world_frame(rec)
     log_map(rec, "world/map", grid)
     log_styles(rec, view_bounds(grid, result))
@@ -452,7 +452,7 @@ def _log_all(
         _log_estimate(rec, result, times)
         _log_paths(rec, scans, result)
         _log_scan(rec, beams, times, expected_ranges)
-        log_metrics(rec, result, _time_columns, _EPOCH_THRESHOLD_NS)
+        log_metrics(rec, result, time_columns, _EPOCH_THRESHOLD_NS)
     found = moments(result) if s else []
     title = info.log_name
     panel = run_panel(title, info.source, info.seed, info.results, info.settings, found)
@@ -476,6 +476,8 @@ __all__ = [
     "RecordingStats",
     "blueprint_for",
     "entity_paths",
+    "log_all",
     "log_styles",
+    "time_columns",
     "write_recording",
 ]

@@ -18,7 +18,7 @@ from mcl.raycast.exact import _FAN_CHUNK, _exact_dir, _exact_fan
 from mcl.raycast.prefetch import prefetch_bins
 from mcl.raycast.ray_map import KERNEL_FASTMATH as _FM
 from mcl.raycast.ray_map import RayMap, prepare_ray_map
-from mcl.types import OccupancyGrid
+from mcl.types import MAX_RANGE_M, OccupancyGrid
 
 __all__ = [
     "TABLE_MAX_RANGE_M",
@@ -32,7 +32,7 @@ __all__ = [
 ]
 
 _TWO_PI = 2.0 * math.pi
-TABLE_MAX_RANGE_M = 655.0  # uint16 centimetres
+TABLE_MAX_RANGE_M = MAX_RANGE_M  # uint16 centimetres
 
 
 @dataclass(frozen=True)

@@ -72,7 +72,12 @@ def open_cluster(
             raise InputError("--scheduler", f"cannot connect to {scheduler}: {exc}") from None
         try:
             if not client.scheduler_info()["workers"]:
-                client.wait_for_workers(1, timeout=60)
+                try:
+                    client.wait_for_workers(1, timeout=60)
+                except TimeoutError:
+                    raise InputError(
+                        "--scheduler", f"{scheduler} has no worker after 60 s"
+                    ) from None
             info = client.scheduler_info()["workers"]
             yield client, ClusterInfo(
                 scheduler=scheduler, local=False, n_workers=len(info),

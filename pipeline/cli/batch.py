@@ -8,11 +8,29 @@ from typing import Annotated
 import typer
 
 from pipeline.cli.common import ProgressOption, guard
+from pipeline.cli.defaults import FieldDefault, field_value
+
+_BATCH = "pipeline.batch.runner:BatchOptions"
+
+
+class _DefaultSeeds:
+    """BatchOptions' default seeds as ``--seeds`` text (``A-B`` or a list), read lazily."""
+
+    def __call__(self) -> str:
+        seeds = tuple(field_value(f"{_BATCH}.seeds"))
+        if len(seeds) > 1 and seeds == tuple(range(seeds[0], seeds[-1] + 1)):
+            return f"{seeds[0]}-{seeds[-1]}"
+        return ",".join(str(s) for s in seeds)
+
+    def __str__(self) -> str:
+        return self()
+
 
 __all__ = ["batch", "register", "report"]
 
 
 def batch(
+    *,
     logs: Annotated[
         list[str] | None,
         typer.Argument(
@@ -22,8 +40,13 @@ def batch(
         ),
     ] = None,
     seeds: Annotated[
-        str, typer.Option("--seeds", help="Seeds: N, A-B (inclusive) or a comma list.")
-    ] = "0-19",
+        str,
+        typer.Option(
+            "--seeds",
+            help="Seeds: N, A-B (inclusive) or a comma list.",
+            default_factory=_DefaultSeeds(),
+        ),
+    ],
     config: Annotated[
         list[str] | None,
         typer.Option(
@@ -32,9 +55,15 @@ def batch(
             "defaults). Each gets results/<file stem>/.",
         ),
     ] = None,
-    output: Annotated[Path, typer.Option("-o", "--output", help="Results folder.")] = Path(
-        "results"
-    ),
+    output: Annotated[
+        Path,
+        typer.Option(
+            "-o",
+            "--output",
+            help="Results folder.",
+            default_factory=FieldDefault(f"{_BATCH}.output"),
+        ),
+    ],
     truth_dir: Annotated[
         Path | None,
         typer.Option("--truth-dir", help="Folder of <log>.tum ground truth for ATE/success."),

@@ -81,8 +81,9 @@ def interrupts_raised() -> Iterator[None]:
 
 def _target_of(path: str) -> str:
     """Return the output a temporary beside it stands for (``dir/.NAME.XXXX.tmp.EXT``)."""
-    m = re.fullmatch(r"(.*/)?\.(.+)\.[A-Za-z0-9_]+\.tmp(\.[^./]*)?", path)
-    return f"{m.group(1) or ''}{m.group(2)}" if m else path
+    while m := re.fullmatch(r"(.*/)?\.(.+)\.[A-Za-z0-9_]+\.tmp(\.[^./]*)?", path):
+        path = f"{m.group(1) or ''}{m.group(2)}"  # a temporary of a temporary: unwrap both
+    return path
 
 
 def _os_error_line(exc: OSError) -> str:

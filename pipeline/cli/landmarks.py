@@ -126,7 +126,14 @@ def run_landmarks_cmd(
             default_factory=FieldDefault(f"{_CONFIG}.n_particles"),
         ),
     ],
-    seed: Annotated[int, typer.Option("--seed", help="Random seed of the filter.")] = 0,
+    seed: Annotated[
+        int,
+        typer.Option(
+            "--seed",
+            help="Random seed of the filter.",
+            default_factory=FieldDefault(f"{_RUN}.seed"),
+        ),
+    ],
     roughening: Annotated[
         bool,
         typer.Option(

@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from pipeline.cli.common import ProgressOption, guard
+from pipeline.cli.common import EXIT_NOT_LOCALIZED, ProgressOption, fail, guard
 from pipeline.cli.defaults import FieldDefault
 
 __all__ = ["convert", "register", "run"]
@@ -204,7 +204,17 @@ def run(
         from pipeline.progress import console_progress
 
         pose = parse_pose(initial_pose) if initial_pose is not None else None
+        live = _live_target(spawn, connect, record=not no_recording)
         if is_landmark_input(log):  # a landmark MCAP (mcl simulate-landmarks)
+            _refuse_laser_only_flags(
+                {
+                    "--mcap-out": mcap_out is not None, "--scans": scans is not None,
+                    "--expected-ranges": expected_ranges, "--spawn/--connect": live is not None,
+                    "--estimate": estimate != FieldDefault(f"{_RUN}.estimate")(),
+                    "--scan-topic": scan_topic != FieldDefault(f"{_RUN}.scan_topic")(),
+                    "--odom-topic": odom_topic != FieldDefault(f"{_RUN}.odom_topic")(),
+                }
+            )  # fmt: skip
             return _run_landmarks(
                 Path(log), map_path=map_path, config=config, output=output, particles=particles,
                 seed=seed, trajectory=trajectory, summary_json=summary_json,
@@ -232,7 +242,7 @@ def run(
             initial_pose=pose,
             scans=parse_scan_range(scans) if scans is not None else None,
             estimate=parse_estimate(estimate),
-            live="spawn" if spawn else connect,
+            live=live,
         )
         with console_progress(progress) as report:
             outcome = run_mcl(options, report)
@@ -241,8 +251,37 @@ def run(
 
     localized = guard(go)
     if require_localized and not localized:
-        typer.echo("error: the run did not localize", err=True)
-        raise typer.Exit(code=3)
+        fail("the run did not localize", EXIT_NOT_LOCALIZED)
+
+
+_LIVE_SCHEMES = ("rerun://", "rerun+http://", "rerun+https://")
+
+
+def _live_target(spawn: bool, connect: str | None, *, record: bool) -> str | None:
+    """Return the live stream's target ("spawn", a viewer URL or None); refuse bad usage."""
+    from converters.errors import InputError
+
+    if spawn and connect is not None:
+        raise InputError("--spawn/--connect", "give one of them, not both")
+    if connect is not None and not connect.startswith(_LIVE_SCHEMES):
+        raise InputError(
+            "--connect", f"{connect!r} is not a viewer URL (e.g. rerun+http://127.0.0.1:9876/proxy)"
+        )
+    live = "spawn" if spawn else connect
+    if live is not None and not record:
+        raise InputError("--spawn/--connect", "streams the run's recording: drop --no-recording")
+    return live
+
+
+def _refuse_laser_only_flags(given: dict[str, bool]) -> None:
+    """Raise InputError naming the first laser-only flag given for a landmark MCAP."""
+    from converters.errors import InputError
+
+    for flag, used in given.items():
+        if used:
+            raise InputError(
+                flag, "does not apply to a landmark MCAP (see mcl run-landmarks --help)"
+            )
 
 
 def _run_landmarks(

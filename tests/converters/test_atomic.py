@@ -56,3 +56,33 @@ def test_staged_outputs_leave_targets_untouched_on_failure(
         raise exc
     assert a.read_text() == "old a" and not b.exists()
     assert [p.name for p in tmp_path.iterdir()] == ["a.txt"]
+
+
+def test_a_signal_during_the_renames_waits_until_every_target_is_replaced(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """SIGINT raised by the first rename is delivered only after the last one."""
+    import os
+    import signal
+
+    targets = {k: tmp_path / f"{k}.txt" for k in ("a", "b", "c")}
+    for p in targets.values():
+        p.write_text("old")
+    real_replace = os.replace
+    calls: list[str] = []
+
+    def replace_and_interrupt(src: str, dst: str) -> None:
+        if not calls:
+            os.kill(os.getpid(), signal.SIGINT)
+        calls.append(str(dst))
+        real_replace(src, dst)
+
+    staged = StagedOutputs(dict(targets))
+    for k in targets:
+        staged.temp(k).write_text("new")
+    monkeypatch.setattr(os, "replace", replace_and_interrupt)
+    with pytest.raises(KeyboardInterrupt):
+        staged.commit()
+    assert len(calls) == 3
+    assert all(p.read_text() == "new" for p in targets.values())
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.txt", "b.txt", "c.txt"]

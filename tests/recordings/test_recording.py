@@ -278,7 +278,7 @@ def test_failed_write_leaves_nothing(
     def boom(*args: object, **kwargs: object) -> int:
         raise RuntimeError("boom")
 
-    monkeypatch.setattr(rrec, "_log_all", boom)
+    monkeypatch.setattr(rrec, "log_all", boom)
     beams = classify_beams(run.scans, run.result.pose, run.grid, run.pm.agreement, 0.2, 0.35)
     with pytest.raises(RuntimeError, match="boom"):
         rrec.write_recording(

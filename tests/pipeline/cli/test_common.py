@@ -45,6 +45,10 @@ def _raise(exc: BaseException) -> object:
             OSError(28, "No space left on device", "/o/.r.rrd.x1y2.tmp.rrd"),
             "error: /o/r.rrd: No space",
         ),
+        (  # a writer's own temporary inside a staged one
+            OSError(28, "No space left on device", "/o/..s.json.a1.tmp.json.b2.tmp.json"),
+            "error: /o/s.json: No space",
+        ),
     ],
 )
 def test_known_failures_are_one_line_exit_1(exc: BaseException, line: str) -> None:
