@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import pipeline.cache as cache
+from converters.errors import InputError
 from mcl.raycast.ray_map import prepare_ray_map
 from mcl.raycast.table import build_range_table
 from mcl.types import OccupancyGrid
@@ -175,8 +176,12 @@ def test_cap_from_environment(monkeypatch: pytest.MonkeyPatch) -> None:
     assert cache.cache_max_bytes() == int(cache.DEFAULT_MAX_MB * 1e6)
     monkeypatch.setenv("MCL_CACHE_MAX_MB", "12.5")
     assert cache.cache_max_bytes() == 12_500_000
-    monkeypatch.setenv("MCL_CACHE_MAX_MB", "lots")
-    assert cache.cache_max_bytes() == int(cache.DEFAULT_MAX_MB * 1e6)
+    for bad in ("lots", "nan", "inf", "-1"):  # refused with one line, before any build
+        monkeypatch.setenv("MCL_CACHE_MAX_MB", bad)
+        with pytest.raises(InputError, match="MCL_CACHE_MAX_MB"):
+            cache.cache_max_bytes()
+        with pytest.raises(InputError, match="MCL_CACHE_MAX_MB"):
+            cache.load_or_build_range_table(small_grid(), 16, 3.0, cache_dir=Path("/nonexistent"))
 
 
 def test_clear_removes_entries_and_temporaries(tmp_path: Path) -> None:
