@@ -12,7 +12,7 @@ from mcl import FilterConfig, prepare_map, run_filter
 log = read_log_via_mcap(bundled_log_path("robotdata1"), bundled_map_path())
 assert log.grid is not None
 config = FilterConfig()  # beam model on a range table built in memory, global initialization
-result = run_filter(log.scans, prepare_map(log.grid, config), config, seed=0)
+result = run_filter(log.scans, prepare_map(log.grid, config), config, seed=0, smooth=False)
 x, y, theta = result.pose[-1]
 agreement = float(np.nanmedian(result.scan_agreement[-50:]))
 localized = result.converged_index >= 0 and agreement >= 0.85

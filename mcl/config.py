@@ -8,6 +8,7 @@ from mcl.estimation.estimate import EstimatorParams
 from mcl.motion.odometry import OdometryMotionParams
 from mcl.offline.smoothing import SmoothingParams
 from mcl.params import param
+from mcl.raycast.registry import CASTER_NAMES, DEFAULT_MEMORY_BUDGET_MB
 from mcl.recovery.augmented import AugmentedParams
 from mcl.resampling.hypotheses import HypothesisParams
 from mcl.resampling.kld import KldParams
@@ -50,7 +51,8 @@ class FilterConfig:
         source="Walsh and Karaman 2018 (CDDT)",
     )  # fmt: skip
     ray_caster_memory_mb: float = param(
-        256.0, 'Memory budget of the ray caster\'s map arrays; "auto" builds nothing larger.',
+        DEFAULT_MEMORY_BUDGET_MB,
+        'Memory budget of the ray caster\'s map arrays; "auto" builds nothing larger.',
         unit="MB (1e6 bytes), > 0",
     )  # fmt: skip
     occupied_threshold: float = param(
@@ -118,6 +120,8 @@ class FilterConfig:
             raise ValueError(f"n_particles must be >= 1, got {self.n_particles}")
         if self.resampler not in RESAMPLERS:
             raise ValueError(f"unknown resampler {self.resampler!r}; known: {sorted(RESAMPLERS)}")
+        if self.ray_caster not in CASTER_NAMES:
+            raise ValueError(f"unknown ray caster {self.ray_caster!r}; known: {list(CASTER_NAMES)}")
         if not 0.0 < self.ray_caster_memory_mb < float("inf"):
             raise ValueError(f"ray_caster_memory_mb must be > 0, got {self.ray_caster_memory_mb}")
         _check_ratio("resample_ess_fraction", self.resample_ess_fraction)

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mcl.geometry import wrap_angles
 from mcl.particles import Particles
 from mcl.types import B1, F64, OccupancyGrid
 
@@ -53,7 +54,7 @@ def init_uniform_free(free: FreeSpace, n: int, rng: np.random.Generator) -> Part
 def init_gaussian(pose: F64, cov: F64, n: int, rng: np.random.Generator) -> Particles:
     """Return n particles drawn from N(pose (3,), cov (3, 3)) (tracking mode)."""
     d = rng.multivariate_normal(np.zeros(3), np.asarray(cov, dtype=np.float64), size=n)
-    theta = (pose[2] + d[:, 2] + math.pi) % (2.0 * math.pi) - math.pi
+    theta = wrap_angles(pose[2] + d[:, 2])
     return Particles(
         np.ascontiguousarray(pose[0] + d[:, 0]),
         np.ascontiguousarray(pose[1] + d[:, 1]),

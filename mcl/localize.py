@@ -90,7 +90,8 @@ def prepare_map(
 
     Without ``range_table`` (or ``cddt``) the "table" ("cddt", "pcddt") ray caster builds it
     in memory when the sensor is made (the pipeline passes one from its disk cache).
-    ``ray_caster``: the caster "auto" resolved to, when the caller resolved it.
+    ``ray_caster``: the caster "auto" resolved to, when the caller resolved it ("" or
+    "auto": ``make_sensor`` resolves it with the config's budget).
     """
     ray_map = prepare_ray_map(grid, config.occupied_threshold)
     dist = distance_transform_m(ray_map.occupied, grid.resolution_m)
@@ -115,7 +116,14 @@ def make_sensor(pm: PreparedMap, config: FilterConfig, geometry: ScanGeometry) -
     "cddt" / "pcddt" with the prepared CDDT. "auto" resolves as ``resolve_ray_caster``.
     """
     if config.sensor_model == "beam":
-        name = pm.ray_caster or resolve_ray_caster(pm.grid, config, geometry.angle_increment_rad)[0]
+        name = pm.ray_caster
+        if name in ("", AUTO):
+            given_table = config.ray_caster == "table" and pm.range_table is not None
+            name = (
+                "table"
+                if given_table  # a table in hand is used, whatever it would cost to build
+                else resolve_ray_caster(pm.grid, config, geometry.angle_increment_rad)[0]
+            )
         if name == "table":
             table = pm.range_table
             if table is None:

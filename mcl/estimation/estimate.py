@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from mcl.geometry import compose_delta
+from mcl.geometry import compose_delta, wrap_angle
 from mcl.params import param
 from mcl.types import F64
 
@@ -109,7 +109,7 @@ def weighted_mean_cov(
             wi = w[i] / sw
             d0 = x[i] - mean[0]
             d1 = y[i] - mean[1]
-            d2 = (theta[i] - mean[2] + math.pi) % (2.0 * math.pi) - math.pi
+            d2 = wrap_angle(theta[i] - mean[2])
             cov[0, 0] += wi * d0 * d0
             cov[0, 1] += wi * d0 * d1
             cov[0, 2] += wi * d0 * d2

@@ -11,7 +11,6 @@ impoverishment the particles are roughened after each resampling (Gordon, Salmon
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -21,6 +20,7 @@ import numpy as np
 from mcl.config import FilterConfig
 from mcl.estimation.estimate import Estimate, EstimatorParams
 from mcl.filter import ParticleFilter
+from mcl.geometry import wrap_angles
 from mcl.initialization import FreeSpace, init_gaussian, init_uniform_free
 from mcl.landmarks.map import LandmarkMap, LandmarkSequence
 from mcl.motion.odometry import OdometryMotionParams
@@ -207,7 +207,7 @@ class LandmarkRunResult:
         """Return float64 (S,): |wrapped estimate heading - true heading|, or None."""
         if self.truth is None:
             return None
-        d = (self.run.pose[:, 2] - self.truth[:, 2] + math.pi) % (2.0 * math.pi) - math.pi
+        d = wrap_angles(self.run.pose[:, 2] - self.truth[:, 2])
         out: F64 = np.abs(d)
         return out
 

@@ -34,11 +34,13 @@ def hold_standing_start(path: F64, odom: F64, params: OdometryMotionParams) -> F
     """Return a copy of ``path`` (S, 3) whose standing start holds the first moving pose.
 
     Scans before ``first_moving_scan`` take the path's pose at that scan moved back by the
-    odometry (S, 3) between them (Thrun et al. 2005, Table 5.6, noise-free). A robot that
-    never moves keeps its last pose throughout.
+    odometry (S, 3) between them (Thrun et al. 2005, Table 5.6, noise-free). When the robot
+    never passes the gate, the last pose is carried back the same way.
     """
     out = np.array(path, dtype=np.float64, copy=True)
     o = np.asarray(odom, dtype=np.float64)
+    if o.shape != out.shape:
+        raise ValueError(f"path {out.shape} and odometry {o.shape} must both be (S, 3)")
     s = out.shape[0]
     if s == 0:
         return out

@@ -49,6 +49,8 @@ __all__ = [
 
 AUTO = "auto"
 DEFAULT_MEMORY_BUDGET_MB = 256.0
+MAX_POSE_M = 1.0e7
+"""Largest |x| or |y| (m) of a pose the casters trace; beyond it (or not finite): no obstacle."""
 
 
 @dataclass(frozen=True)
@@ -102,20 +104,23 @@ def choose_caster(
 
     The range table (``n_free`` rows x ``n_angles``) if it fits, else the PCDDT if an
     unpruned CDDT's estimate fits or, failing that, the PCDDT's counted size does, else exact
-    traversal (it needs the occupied mask only).
+    traversal (it needs the occupied mask only; also for maps too large for a CDDT).
     """
     budget = float(budget_mb) * 1e6
     table = table_nbytes(n_free, n_angles, occupied.shape)
     if table <= budget:
         return "table", f"range table {table / 1e6:.0f} MB fits the {budget_mb:g} MB budget"
-    cddt = estimate_cddt_nbytes(occupied, n_angles)
+    try:
+        cddt = estimate_cddt_nbytes(occupied, n_angles)
+        pcddt = cddt if cddt <= budget else cddt_nbytes(occupied, n_angles, pruned=True)
+    except ValueError as exc:  # a map too large for uint16 CDDT entries
+        return "exact", f"range table {table / 1e6:.0f} MB > {budget_mb:g} MB budget; {exc}"
     if cddt <= budget:
         return "pcddt", (
             f"range table {table / 1e6:.0f} MB > {budget_mb:g} MB budget; "
             f"CDDT at most {cddt / 1e6:.0f} MB"
         )
-    pcddt = cddt_nbytes(occupied, n_angles, pruned=True)  # counted, not estimated
-    if pcddt <= budget:
+    if pcddt <= budget:  # counted, not estimated
         return "pcddt", (
             f"range table {table / 1e6:.0f} MB > {budget_mb:g} MB budget; "
             f"PCDDT {pcddt / 1e6:.0f} MB"
@@ -140,12 +145,24 @@ class PreparedCaster:
     def cast_many(
         self, poses: NDArray[np.float64], beam_angles_rad: NDArray[np.float64], max_range_m: float
     ) -> NDArray[np.float32]:
-        """Return float32 (N, B) ranges for (N, 3) laser poses and (B,) beam angles (rel. theta)."""
+        """Return float32 (N, B) ranges for (N, 3) laser poses and (B,) beam angles (rel. theta).
+
+        A pose that is not finite, or farther than ``MAX_POSE_M`` from the origin, sees no
+        obstacle (``max_range_m``): the kernels are never given it.
+        """
         p = np.ascontiguousarray(poses, dtype=np.float64)
         if p.ndim != 2 or p.shape[1] != 3:
             raise ValueError(f"poses must have shape (N, 3), got {p.shape}")
         b = np.ascontiguousarray(beam_angles_rad, dtype=np.float64).reshape(-1)
-        out: NDArray[np.float32] = self.caster.cast_many(*self.map_args, p, b, float(max_range_m))
+        cap = float(max_range_m)
+        sane = np.isfinite(p).all(axis=1) & (np.abs(p[:, :2]) <= MAX_POSE_M).all(axis=1)
+        if sane.all():
+            out: NDArray[np.float32] = self.caster.cast_many(*self.map_args, p, b, cap)
+            return out
+        out = np.full((p.shape[0], b.shape[0]), cap, dtype=np.float32)
+        if sane.any():
+            good = np.ascontiguousarray(p[sane])
+            out[sane] = self.caster.cast_many(*self.map_args, good, b, cap)
         return out
 
 

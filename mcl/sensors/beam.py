@@ -35,9 +35,8 @@ __all__ = [
 class BeamModelParams:
     """Four-part beam model (Thrun Table 6.1) and how beams are combined.
 
-    The defaults are the median, rounded, of what ``mcl calibrate`` (EM, Thrun Table 6.2)
-    learned on the five Wean logs; EM drove lambda_short to its floor there, so it keeps a
-    hand-set value.
+    The defaults come from ``mcl calibrate`` (EM, Thrun Table 6.2) on the bundled logs
+    (docs/experiments.md).
     """
 
     z_hit: float = param(

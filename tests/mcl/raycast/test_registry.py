@@ -144,3 +144,16 @@ def test_table_caster_without_a_table_builds_the_same_one() -> None:
             np.testing.assert_array_equal(x, y)
     with pytest.raises(ValueError, match="needs a grid"):
         make_caster("table")
+
+
+@pytest.mark.parametrize("name", [n for n in CASTER_NAMES if n != "auto"])
+def test_poses_far_off_or_not_finite_see_no_obstacle(name: str) -> None:
+    """Every caster answers such poses with the maximum range, at once (no traversal)."""
+    occ = np.zeros((50, 40))
+    occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = 1.0
+    grid = OccupancyGrid(occ, np.zeros(occ.shape, dtype=bool), 0.1)
+    poses = np.array([[2.0, 2.0, 0.3], [1e300, 2.0, 0.0], [np.nan, 1.0, 1.0], [2.0, 2.0, np.inf]])
+    caster = make_caster(name, grid)
+    out = caster.cast_many(poses, np.array([0.0, 1.0]), 5.0)
+    assert out.shape == (4, 2) and np.all(out[1:] == 5.0)
+    np.testing.assert_array_equal(out[0], caster.cast_many(poses[:1], np.array([0.0, 1.0]), 5.0)[0])
