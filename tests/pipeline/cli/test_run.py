@@ -68,6 +68,9 @@ def test_require_localized_fails_a_run_that_did_not(small_log: Path, fast_toml: 
         (["run", "robotdata1", "--config", "/nonexistent.toml"], "no such config file"),
         (["run", "robotdata1", "--scans", "x"], "--scans"),
         (["run", "robotdata1", "--particles", "0"], "--particles"),
+        (["run", "robotdata1", "--connect", "localhost:9876"], "is not a viewer URL"),
+        (["run", "robotdata1", "--spawn", "--connect", "rerun+http://h:1/proxy"], "not both"),
+        (["run", "robotdata1", "--spawn", "--no-recording"], "drop --no-recording"),
     ],
 )
 def test_errors_are_one_line(args: list[str], needle: str) -> None:
@@ -137,3 +140,20 @@ def test_run_reads_a_bag_with_other_topic_names(
     )
     assert result.exit_code == 0, result.output
     assert "5 scans" in result.output
+
+
+@pytest.mark.parametrize(
+    ("flag", "extra"),
+    [("--scans", ["0:10"]), ("--mcap-out", ["OUT/x.mcap"]), ("--expected-ranges", [])],
+)
+def test_a_landmark_mcap_refuses_the_laser_only_flags(
+    tmp_path: Path, flag: str, extra: list[str]
+) -> None:
+    scenario = tmp_path / "scenario.mcap"
+    made = runner.invoke(app, ["simulate-landmarks", "-o", str(scenario), "--steps", "20"])
+    assert made.exit_code == 0, made.output
+    extra = [a.replace("OUT", str(tmp_path)) for a in extra]
+    result = runner.invoke(app, ["run", str(scenario), flag, *extra, "--no-progress"])
+    assert result.exit_code == 1, result.output
+    assert "does not apply to a landmark MCAP" in result.stderr and flag in result.stderr
+    assert not (tmp_path / "x.mcap").exists()
