@@ -18,6 +18,7 @@ import numpy as np
 
 from converters.errors import InputError
 from mcl.config import FilterConfig
+from mcl.raycast.table import table_settings
 from mcl.types import MAX_RANGE_M, OccupancyGrid, ScanSequence
 
 __all__ = [
@@ -95,16 +96,15 @@ def estimate_memory(
         n_bins = int(min(float(scans.range_max_m), MAX_RANGE_M) / b.table_resolution_m) + 2
         n_tables = 1 if b.sigma_hit_global_m == b.sigma_hit_m else 2
         beam_tables = n_tables * n_bins * n_bins * 4
+        n_angles, _ = table_settings(scans.angle_increment_rad, scans.range_max_m)
         if grid is not None and cfg.ray_caster in ("table", "auto"):
-            n_angles = max(1, round(2.0 * math.pi / abs(scans.angle_increment_rad)))
-            n_free = int((~grid.unknown & (grid.occupancy < cfg.occupied_threshold)).sum())
+            n_free = int(grid.free_mask(cfg.occupied_threshold).sum())
             range_table = 2 * n_free * n_angles * 2
             if cfg.ray_caster == "auto":  # never a structure over the ray-casting budget
                 range_table = min(range_table, 2 * int(cfg.ray_caster_memory_mb * 1e6))
         elif grid is not None and cfg.ray_caster in ("cddt", "pcddt"):
             from mcl.raycast.cddt import estimate_cddt_nbytes
 
-            n_angles = max(1, round(2.0 * math.pi / abs(scans.angle_increment_rad)))
             occupied = grid.occupied_mask(cfg.occupied_threshold).astype(np.uint8)
             range_table = 2 * estimate_cddt_nbytes(occupied, n_angles)  # built, then stored
     return MemoryEstimate(particles, beam_tables, range_table, map_arrays)

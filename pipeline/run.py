@@ -12,7 +12,6 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import json
-import math
 import tempfile
 import time
 from collections.abc import Iterator
@@ -29,7 +28,7 @@ from mcl.estimation.estimate import Estimate
 from mcl.filter import ParticleFilter
 from mcl.localize import PreparedMap
 from mcl.run import RunResult
-from mcl.types import MAX_RANGE_M, OccupancyGrid, ScanSequence
+from mcl.types import OccupancyGrid, ScanSequence
 from pipeline.inputs import LoadedInput, load_input
 from pipeline.progress import Progress
 from pipeline.resources import check_memory
@@ -156,6 +155,7 @@ def prepare(
     """Return ``mcl.localize.prepare_map`` of the grid, with the disk-cached range table (or
     CDDT) of the ray caster the config names or "auto" picks (``resolve_ray_caster``)."""
     from mcl.localize import prepare_map, resolve_ray_caster
+    from mcl.raycast.table import table_settings
     from pipeline.cache import load_or_build_cddt, load_or_build_range_table
 
     table = None
@@ -163,12 +163,12 @@ def prepare(
     caster = ""
     if cfg.sensor_model == "beam":
         caster, _ = resolve_ray_caster(grid, cfg, scans.angle_increment_rad)
-        n_angles = max(1, round(2.0 * math.pi / abs(scans.angle_increment_rad)))
+        n_angles, max_range_m = table_settings(scans.angle_increment_rad, scans.range_max_m)
         if caster == "table":
             table = load_or_build_range_table(
                 grid,
                 n_angles=n_angles,
-                max_range_m=min(float(scans.range_max_m), MAX_RANGE_M),
+                max_range_m=max_range_m,
                 occupied_threshold=cfg.occupied_threshold,
                 cache_dir=cache_dir,
             )
@@ -399,32 +399,37 @@ def run(options: RunOptions, progress: Progress | None = None) -> RunOutcome:
     return RunOutcome(loaded, cfg, result, summary, timings, outputs)
 
 
-def _check_explicit_outputs(options: RunOptions) -> None:
-    """Check the output paths given explicitly (``check_output_paths``) before loading."""
-    given = {"-o": options.output if options.record else None, "--trajectory": options.trajectory,
-             "--mcap-out": options.mcap_out, "--summary-json": options.summary_json}  # fmt: skip
-    wanted = {flag: p for flag, p in given.items() if p is not None}
-    if wanted:
-        source = Path(options.input)
-        check_output_paths(wanted, (source if source.exists() else None, options.map_path))
+_OUTPUT_FLAGS = {"recording": "-o", "trajectory": "--trajectory", "mcap": "--mcap-out",
+                 "summary": "--summary-json"}  # fmt: skip
 
 
-def _output_targets(options: RunOptions, loaded: LoadedInput) -> dict[str, Path]:
-    """Return the run's output paths by kind, each checked before the filter starts."""
-    targets: dict[str, Path | None] = {
-        "recording": (options.output or default_recording_path(loaded.name))
-        if options.record
-        else None,
+def _checked_outputs(
+    options: RunOptions, recording: Path | None, inputs: tuple[Path | None, ...]
+) -> dict[str, Path]:
+    """Return the run's output paths by kind (the recording at ``recording``), each checked
+    by ``check_output_paths`` against the others and the ``inputs``."""
+    paths: dict[str, Path | None] = {
+        "recording": recording if options.record else None,
         "trajectory": options.trajectory,
         "mcap": options.mcap_out,
         "summary": options.summary_json,
     }
-    flags = {"recording": "-o", "trajectory": "--trajectory", "mcap": "--mcap-out",
-             "summary": "--summary-json"}  # fmt: skip
-    wanted = {flags[k]: p for k, p in targets.items() if p is not None}
-    check_output_paths(wanted, (loaded.source, options.map_path))
-    by_flag = {flags[k]: k for k in targets}
-    return {by_flag[flag]: p for flag, p in wanted.items()}
+    wanted = {k: p for k, p in paths.items() if p is not None}
+    check_output_paths({_OUTPUT_FLAGS[k]: p for k, p in wanted.items()}, inputs)
+    return wanted
+
+
+def _check_explicit_outputs(options: RunOptions) -> None:
+    """Check the output paths given explicitly before loading (the default -o needs a name)."""
+    source = Path(options.input)
+    _checked_outputs(options, options.output, (source if source.exists() else None,
+                                               options.map_path))  # fmt: skip
+
+
+def _output_targets(options: RunOptions, loaded: LoadedInput) -> dict[str, Path]:
+    """Return the run's output paths by kind, each checked before the filter starts."""
+    recording = options.output or default_recording_path(loaded.name)
+    return _checked_outputs(options, recording, (loaded.source, options.map_path))
 
 
 @contextlib.contextmanager

@@ -55,6 +55,20 @@ def best_smoothed_path(
     scorer: SensorModel | None = None,
     refine_map: AgreementMap | None = None,
 ) -> F64:
+    """Return float64 (S, 3): the most likely ancestral path among the final hypotheses
+    (``_best_path``), its standing start holding the pose at which the robot starts to move
+    (mcl.offline.standing)."""
+    path = _best_path(pf, scans, ranges_m, scorer, refine_map)
+    return hold_standing_start(path, np.asarray(scans.odom, dtype=np.float64), pf.config.motion)
+
+
+def _best_path(
+    pf: ParticleFilter,
+    scans: ScanSequence,
+    ranges_m: F64,
+    scorer: SensorModel | None = None,
+    refine_map: AgreementMap | None = None,
+) -> F64:
     """Return float64 (S, 3): the most likely ancestral path among the final hypotheses.
 
     Each of the last update's ``config.smoothing.candidates`` heaviest clusters is traced back
@@ -68,15 +82,14 @@ def best_smoothed_path(
     score "refined", by their energy (lowest wins) measured on the distance to the nearest
     obstacle cell (``path_energy(signed=False)``), else by ``scorer``. The refinement itself
     aligns on the signed distance, which ranks whole paths worse on a real map with imperfect
-    walls. The chosen path's standing start, if any, holds the pose at which the robot starts
-    to move (mcl.offline.standing).
+    walls.
     """
     s = len(scans)
     odom = np.asarray(scans.odom, dtype=np.float64)
     model = pf.sensor if scorer is None else scorer
     cands = final_candidates(pf.genealogy, pf.config.smoothing.candidates)
     if cands.shape[0] == 0:
-        return hold_standing_start(smoothed_poses(pf.genealogy, odom, s), odom, pf.config.motion)
+        return smoothed_poses(pf.genealogy, odom, s)
     paths = np.stack([smoothed_poses(pf.genealogy, odom, s, int(c)) for c in cands])  # (C, S, 3)
     sp = pf.config.smoothing
     if sp.refine and refine_map is not None:
@@ -91,7 +104,8 @@ def best_smoothed_path(
                 scans.range_max_m, a.occupied, a.resolution_m, a.origin_x_m, a.origin_y_m,
                 sp.refine_params(), signed=False,
             )  # fmt: skip
-            return hold_standing_start(paths[int(np.argmin(rank))], odom, pf.config.motion)
+            refined: F64 = paths[int(np.argmin(rank))]
+            return refined
     score = np.zeros(cands.shape[0])
     for i in range(s):  # one sensor call per scan for all candidate paths
         p = Particles(
@@ -100,7 +114,8 @@ def best_smoothed_path(
         )  # fmt: skip
         ll = model.log_likelihood(p, Scan(ranges_m[i], scans.laser_offset[i]), True)
         score += np.where(np.isfinite(ll), ll, -1e6)
-    return hold_standing_start(paths[int(np.argmax(score))], odom, pf.config.motion)
+    best: F64 = paths[int(np.argmax(score))]
+    return best
 
 
 def smoothed_view(result: RunResult, scans: ScanSequence, agreement: AgreementMap,
