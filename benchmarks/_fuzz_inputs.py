@@ -45,7 +45,7 @@ class Inputs:
         self.mcap_raw = _uncompressed(self.mcap_path)
         grid = read_map(bundled_map_path())
         small = _downsample(grid, 2)
-        self.map_yaml_path = write_ros_map(small, root / "wean.yaml")
+        self.map_yaml_path = write_ros_map(small, root / "wean.yaml", mode="trinary")
         self.map_yaml = self.map_yaml_path.read_text()
         self.map_pgm = (root / "wean.pgm").read_bytes()
 

@@ -1,11 +1,12 @@
 """Benchmark a whole filter run on robotdata1: total time and a per-part breakdown.
 
 Run from the repository root: ``.venv/bin/python benchmarks/bench_filter.py
-[--particles 10000] [--beam-step 1] [--seed 0] [--threads 2] [--scans 0] [--kld]
+[--particles 10000] [--beams 0] [--seed 0] [--threads 2] [--scans 0] [--kld]
 [--baseline REV]``.
 
 Setup: robotdata1 (713 scans) on the Wean map, default FilterConfig except ``n_particles``,
-``beam_step`` (all 180 beams by default) and the parts that change the particle count:
+``n_beams_used`` (``--beams``; 0, all 180 beams, by default) and the parts that change the
+particle count:
 KLD-sampling, augmented MCL's injection and hypothesis keeping are off by default so that
 the count stays at ``--particles`` (``--kld`` keeps the config's adaptive count and those
 parts), global initialization, the range table from pipeline.cache. A short warm-up run
@@ -51,6 +52,7 @@ from mcl.localize import prepare_map, run_filter
 from mcl.resampling.resamplers import RESAMPLERS
 from mcl.run import RunResult
 from mcl.sensors.beam import BeamModelParams
+from mcl.sensors.scan_geometry import beam_selection
 
 TARGET_S = 10.0
 
@@ -121,7 +123,7 @@ def main() -> None:
     """Print the benchmark tables."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--particles", type=int, default=10_000)
-    ap.add_argument("--beam-step", type=int, default=1)
+    ap.add_argument("--beams", type=int, default=0, help="beams used per scan (0: all)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--scans", type=int, default=0, help="first scans only (0: all)")
@@ -141,7 +143,7 @@ def main() -> None:
     scans = data.scans if args.scans <= 0 else data.scans.slice(0, args.scans)
     cfg = FilterConfig(
         n_particles=args.particles,
-        beam=dataclasses.replace(BeamModelParams(), beam_step=args.beam_step),
+        beam=dataclasses.replace(BeamModelParams(), n_beams_used=args.beams),
     )
     if not args.kld:  # a fixed count: every part that resizes the set off
         for part in ("kld", "augmented", "hypotheses"):
@@ -152,9 +154,9 @@ def main() -> None:
     t0 = time.perf_counter()
     pm = prepare_map(data.grid, cfg, data.table)
     prep_s = time.perf_counter() - t0
-    n_beams = len(range(0, scans.n_beams, args.beam_step))
+    n_beams = len(beam_selection(scans.n_beams, args.beams))
     print(
-        f"# {len(scans)} scans, {n_beams} beams (beam_step={args.beam_step}), "
+        f"# {len(scans)} scans, {n_beams} beams (n_beams_used={args.beams}), "
         f"{numba.get_num_threads()} Numba threads, seed {args.seed}; log read "
         f"{data.load_s:.1f} s, range table {data.table_s:.1f} s, prepare_map {prep_s:.2f} s"
     )

@@ -77,7 +77,7 @@ def main() -> None:
     data = C.load_wean(cache_dir=args.cache_dir)
     scans = data.scans
     ranges = scans.ranges_m.astype(np.float64)
-    cfg = FilterConfig(beam=dataclasses.replace(BeamModelParams(), beam_step=1))
+    cfg = FilterConfig(beam=dataclasses.replace(BeamModelParams(), n_beams_used=0))
     if hasattr(cfg, "kld"):
         cfg = dataclasses.replace(cfg, kld=dataclasses.replace(cfg.kld, enabled=False))
     pm = prepare_map(data.grid, cfg, data.table)

@@ -4,7 +4,7 @@ Run from the repository root: ``.venv/bin/python benchmarks/bench_sensor.py
 [--n 10000 100000] [--threads 1 2] [--repeats 5] [--scan 200] [--baseline REV]``.
 
 One call of ``SensorModel.log_likelihood(particles, scan)`` as the filter makes it (all 180
-beams, ``beam_step=1``; weights, z bins, laser offset and tempering included) for N particles
+beams, ``n_beams_used=0``; weights, z bins, laser offset and tempering included) for N particles
 uniform over the free cells with uniform heading, on one robotdata1 scan. Models: the beam
 model on the range table (the default, fused lookup + tabulated log p), the likelihood field,
 and the beam model over the exact caster (expected ranges cast per call, in chunks). Each
@@ -55,8 +55,8 @@ def main() -> None:
 
     C.header("sensor update: particle-beam evaluations per second (robotdata1 scan, Wean)")
     data = C.load_wean(cache_dir=args.cache_dir)
-    beam = dataclasses.replace(BeamModelParams(), beam_step=1)
-    lf = dataclasses.replace(LikelihoodFieldParams(), beam_step=1)
+    beam = dataclasses.replace(BeamModelParams(), n_beams_used=0)
+    lf = dataclasses.replace(LikelihoodFieldParams(), n_beams_used=0)
     base = FilterConfig(beam=beam, likelihood_field=lf)
     geometry = geometry_of(data.scans)
     pm = prepare_map(data.grid, base, data.table)
@@ -73,7 +73,7 @@ def main() -> None:
     n_beams = len(range(0, geometry.n_beams, 1))
     threads = C.thread_counts(args.threads)
     print(
-        f"# {n_beams} beams (beam_step=1), scan {args.scan}, range table {C.N_ANGLES} bins, "
+        f"# {n_beams} beams (all), scan {args.scan}, range table {C.N_ANGLES} bins, "
         f"{data.table.nbytes / 1e6:.0f} MB; best of {args.repeats} after a warm-up call"
     )
     warm = C.random_free_particles(pm.free, 256, seed=1)

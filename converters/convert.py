@@ -1,4 +1,4 @@
-"""Convert a course log and a map into a ROS 2 MCAP file, atomically."""
+"""Convert a course log or a ROS bag, and a map, into a ROS 2 MCAP file, atomically."""
 
 from __future__ import annotations
 
@@ -7,13 +7,17 @@ import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from converters.atomic import atomic_path, check_output_paths
 from converters.course_log import LogSummary, ReadStats, iter_records, summarize_log
 from converters.errors import InputError
 from converters.maps import read_map
 from converters.mcap_reader import McapLog, read_mcap
-from converters.mcap_writer import write_mcap
+from converters.mcap_writer import write_mcap, write_sequences_mcap
+
+if TYPE_CHECKING:
+    from converters.bag_reader import BagOptions
 
 
 @dataclass(frozen=True)
@@ -108,3 +112,42 @@ def read_log_via_mcap(
     )  # fmt: skip
     buf.seek(0)
     return read_mcap(buf, require_map=True)
+
+
+def convert_bag(
+    bag_path: str | os.PathLike[str],
+    map_path: str | os.PathLike[str] | None,
+    out_path: str | os.PathLike[str],
+    options: BagOptions | None = None,
+) -> ConvertReport:
+    """Convert a ROS bag (+ ``map_path``, else its /map) to the filter's MCAP; no partial output.
+
+    The MCAP holds what the filter reads: the scans (beams in increasing angle, REP 117
+    readings resolved), odometry, each scan's odometry pose and laser pose on /tf, and the map.
+    """
+    from converters.bag_reader import BagOptions, read_bag
+
+    start = time.perf_counter()
+    bag_path, out_path = Path(bag_path), Path(out_path)
+    check_output_paths(
+        {"-o": out_path}, (bag_path, Path(map_path) if map_path is not None else None)
+    )
+    log = read_bag(bag_path, options if options is not None else BagOptions())
+    grid = read_map(map_path) if map_path is not None else log.grid
+    with atomic_path(out_path) as tmp, tmp.open("wb") as out:
+        written = write_sequences_mcap(
+            out, log.scans, log.odometry, grid,
+            metadata={
+                "source_log": bag_path.name,
+                "source_map": Path(map_path).name if map_path is not None else "",
+            },
+        )  # fmt: skip
+    return ConvertReport(
+        log_path=bag_path,
+        out_path=out_path,
+        n_odometry=written.n_odometry,
+        n_scans=written.n_scans,
+        n_skipped=0,
+        seconds=time.perf_counter() - start,
+        size_bytes=out_path.stat().st_size,
+    )

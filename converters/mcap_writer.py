@@ -33,7 +33,7 @@ from converters.course_log import (
     LaserRecord,
     OdometryRecord,
 )
-from mcl.types import OccupancyGrid
+from mcl.types import OccupancyGrid, OdometrySequence, ScanSequence
 
 SCAN_TOPIC = "/scan"
 ODOM_TOPIC = "/odom"
@@ -178,3 +178,66 @@ def write_mcap(
         start_ns=start_ns,
         end_ns=last_ns,
     )
+
+
+def write_sequences_mcap(
+    out: IO[bytes],
+    scans: ScanSequence,
+    odometry: OdometrySequence,
+    grid: OccupancyGrid | None,
+    *,
+    metadata: Mapping[str, str] | None = None,
+    chunk_size: int = 1024 * 1024,
+) -> WriteStats:
+    """Write a log already read (any scan geometry) to ``out`` as a ROS 2 MCAP.
+
+    ``scans`` (S scans of B beams) go on ``/scan`` with their geometry; NaN (invalid) readings
+    stay NaN and no-returns are written as ``range_max_m``. The odometry (M poses) goes on
+    ``/odom`` and ``/tf``; each scan's odometry pose and laser offset go on ``/tf`` at its
+    stamp, so that the MCAP reads back to the same sequences.
+    """
+    writer = Writer(out, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+    writer.start(profile=Profile.ROS2, library=LIBRARY)
+    channels = _Channels(writer)
+    if metadata:
+        writer.add_metadata("wean_mcl", dict(metadata))
+    n, inc = scans.n_beams, float(scans.angle_increment_rad)
+    angles = (float(scans.angle_min_rad), float(scans.angle_min_rad) + (n - 1) * inc, inc)
+    limits = (float(scans.range_min_m), float(scans.range_max_m))
+    scan_encoder = cdr.LaserScanEncoder(LASER_FRAME, angles, limits)
+    odom_encoder = cdr.OdometryEncoder(ODOM_FRAME, BASE_FRAME)
+    tf_base = cdr.TfEncoder([(ODOM_FRAME, BASE_FRAME)])
+    tf_base_laser = cdr.TfEncoder([(ODOM_FRAME, BASE_FRAME), (BASE_FRAME, LASER_FRAME)])
+    o_t = np.asarray(odometry.t_ns, dtype=np.int64)
+    s_t = np.asarray(scans.t_ns, dtype=np.int64)
+    # one stream in time order: odometry first at equal stamps, as write_mcap does
+    order = np.argsort(np.concatenate([o_t, s_t]), kind="stable")
+    start_ns = int(min(o_t[:1].tolist() + s_t[:1].tolist(), default=0))
+    if grid is not None:
+        channels.write(MAP_TOPIC, defs.OCCUPANCY_GRID, encode_map(grid, start_ns), start_ns)
+    n_o = len(o_t)
+    for k in order.tolist():
+        if k < n_o:
+            t, pose = int(o_t[k]), _pose(odometry.pose[k])
+            channels.write(ODOM_TOPIC, defs.ODOMETRY, odom_encoder.encode(t, pose), t)
+            channels.write(TF_TOPIC, defs.TF_MESSAGE, tf_base.encode(t, [pose]), t)
+            continue
+        j = k - n_o
+        t = int(s_t[j])
+        tf = tf_base_laser.encode(t, [_pose(scans.odom[j]), _pose(scans.laser_offset[j])])
+        channels.write(TF_TOPIC, defs.TF_MESSAGE, tf, t)
+        channels.write(SCAN_TOPIC, defs.LASER_SCAN, scan_encoder.encode(t, scans.ranges_m[j]), t)
+    writer.finish()  # type: ignore[no-untyped-call]
+    return WriteStats(
+        n_odometry=n_o,
+        n_scans=len(s_t),
+        n_tf=n_o + len(s_t),
+        n_messages=channels.n_messages,
+        start_ns=start_ns,
+        end_ns=int(max(o_t[-1:].tolist() + s_t[-1:].tolist(), default=0)),
+    )
+
+
+def _pose(row: NDArray[np.float64]) -> tuple[float, float, float]:
+    """Return a (3,) pose row as a tuple of floats."""
+    return (float(row[0]), float(row[1]), float(row[2]))

@@ -164,7 +164,11 @@ class ParticleFilter:
         self, p: Particles, scan: Scan, odom_from: F64, odom: F64, moved: bool, s: _Signals
     ) -> Particles:
         """Return ``p`` (N,) weighted by the scan (or the challenger's particles that take
-        over); prior weights are kept when no particle can explain the scan."""
+        over); prior weights are kept when no particle can explain the scan or it has no
+        valid reading."""
+        beams = scan.ranges_m
+        if beams.size and np.isnan(beams).all():  # beams, none valid: the scan is no evidence
+            return Particles(p.x, p.y, p.theta, p.log_w)
         converged = self.last_estimate is not None and self.last_estimate.converged
         ll = log_likelihoods(self.sensor, p, scan, converged)
         alive = alive_mask(p.log_w, ll)

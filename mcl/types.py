@@ -81,7 +81,12 @@ class ScanSequence:
     - ``laser_offset``: float64 (S, 3), laser pose in the base_link frame (x_m, y_m, theta_rad),
       per scan (the course log states it on every L line).
     - ``ranges_m``: float32 (S, B), measured ranges in metres, beam k at angle
-      ``angle_min_rad + k * angle_increment_rad`` in the laser frame (counter-clockwise).
+      ``angle_min_rad + k * angle_increment_rad`` in the laser frame (counter-clockwise:
+      ``angle_increment_rad > 0``). Readings follow REP 117: a no-return (+inf, or at or
+      beyond the scan's range_max) is stored as ``range_max_m``; an invalid reading (NaN,
+      -inf, 0, or below range_min) is stored as NaN. Every consumer (sensor models, scan
+      agreement, the offline energies, calibration, recordings) skips NaN beams: they carry
+      no evidence, and per-measurement normalizations count only the valid beams.
     - ``range_max_m`` / ``range_min_m``: the sensor's limits; a reading >= range_max_m is a
       max-range (no return) reading.
     """
@@ -149,7 +154,8 @@ class Control:
 
 @dataclass(frozen=True)
 class Scan:
-    """One laser scan: ``ranges_m`` float64 (B,), laser ``offset`` (3,) in base_link."""
+    """One laser scan: ``ranges_m`` float64 (B,) (NaN: an invalid reading), laser ``offset``
+    (3,) in base_link."""
 
     ranges_m: F64
     offset: F64

@@ -37,6 +37,7 @@ else:  # pragma: no cover - Python 3.10 needs the tomli backport
 __all__ = [
     "DEFAULT_CONFIG_PATH",
     "PRESETS",
+    "RENAMED_KEYS",
     "TOP_SECTION",
     "choices",
     "config_to_dict",
@@ -59,6 +60,15 @@ OFF = False
 """The TOML spelling of None (a setting turned off)."""
 
 _COMMENT_WIDTH = 96
+
+# Keys that older config files may still name: key -> (its replacement, how it changed).
+RENAMED_KEYS: dict[str, tuple[str, str]] = {
+    "beam_step": (
+        "n_beams_used",
+        "a beam count spread over the field of view (every (n // n_beams_used)-th beam) "
+        "instead of every beam_step-th beam",
+    ),
+}
 
 
 def choices() -> dict[tuple[str, str], tuple[str, ...]]:
@@ -293,6 +303,11 @@ def parse_config(
         changes: dict[str, Any] = {}
         for key, value in table.items():
             hint = fields.get(key)
+            renamed = RENAMED_KEYS.get(key)
+            if hint is None and renamed is not None and renamed[0] in fields:
+                raise InputError(
+                    source, f"[{section}] {key} was replaced by {renamed[0]}: {renamed[1]}"
+                )
             if hint is None:
                 raise InputError(
                     source, f"[{section}] unknown key {key!r} (known: {', '.join(fields)})"

@@ -26,6 +26,7 @@ from converters.errors import InputError
 from mcl.evaluation.agreement import AgreementMetrics
 from mcl.evaluation.truth import TruthMetrics
 from mcl.types import F64
+from pipeline.inputs import Topics
 
 KIDNAP_COMMENT = "kidnap_at_s"
 _N_WINDOWS = 10
@@ -110,8 +111,7 @@ def evaluate_log(
     map_path: Path | None = None,
     config_path: Path | None = None,
     kidnap_at_s: float | None = None,
-    scan_topic: str = "/scan",
-    odom_topic: str = "/odom",
+    topics: Topics | None = None,
 ) -> LogEvaluation:
     """Return the truth-free metrics of the TUM ``estimate`` on ``log`` (name, log or MCAP)."""
     from mcl.evaluation.agreement import agreement_metrics, path_signals
@@ -128,7 +128,7 @@ def evaluate_log(
     est_t, est_pose = _read_estimate(estimate)
     cfg = load_config(config_path)
     with tempfile.TemporaryDirectory(prefix="mcl-evaluate-") as tmp:
-        loaded = load_input(log, map_path, Path(tmp), scan_topic, odom_topic)
+        loaded = load_input(log, map_path, Path(tmp), topics)
     scans, grid = loaded.scans, loaded.grid
     if len(scans) == 0:
         raise InputError(loaded.source, "the log has no scans")

@@ -1,8 +1,9 @@
-"""Resolve and read a run's input: a bundled log name, a course log or a ROS 2 MCAP.
+"""Resolve and read a run's input: a bundled log name, a course log or a ROS bag.
 
-The one input path: a bundled log name or a course log is converted to a ROS 2 MCAP (in a
-temporary folder) and every input is then read with ``converters.mcap_reader.read_mcap``, so
-running a course log and running its converted MCAP give the same result.
+A bag (ROS 2 folder, .db3 or .mcap; ROS 1 .bag) is read with ``converters.bag_reader``. A
+bundled log name or a course log is converted to a ROS 2 MCAP (in a temporary folder) and
+read back the same way, so running a course log and running its converted MCAP give the same
+result.
 """
 
 from __future__ import annotations
@@ -18,11 +19,12 @@ from mcl.types import OccupancyGrid, ScanSequence
 
 __all__ = [
     "LoadedInput",
+    "Topics",
     "default_output",
+    "input_kind",
     "input_stem",
     "is_mcap",
     "load_input",
-    "log_stem",
     "resolve_log_and_map",
 ]
 
@@ -39,14 +41,9 @@ def resolve_log_and_map(log: str, map_path: Path | None) -> tuple[Path, Path]:
     return log_path, map_path
 
 
-def log_stem(log_path: Path) -> str:
-    """Return the log's name without ``.gz`` and ``.log`` suffixes."""
-    return log_path.name.removesuffix(".gz").removesuffix(".log")
-
-
 def default_output(log_path: Path, suffix: str) -> Path:
     """Return ``runs/<stem><suffix>`` under the current working directory."""
-    return Path.cwd() / "runs" / f"{log_stem(log_path)}{suffix}"
+    return Path.cwd() / "runs" / f"{input_stem(log_path)}{suffix}"
 
 
 def is_mcap(path: Path) -> bool:
@@ -59,71 +56,154 @@ def is_mcap(path: Path) -> bool:
 
 
 def input_stem(path: Path) -> str:
-    """Return a log's name without ``.gz``, ``.log`` and ``.mcap`` suffixes."""
-    name = path.name
-    for suffix in (".gz", ".log", ".mcap"):
+    """Return a log's name without ``.gz``, ``.log``, ``.mcap``, ``.db3`` and ``.bag`` suffixes."""
+    name = path.resolve().name if path.name in ("", ".", "..") else path.name
+    for suffix in (".gz", ".log", ".mcap", ".db3", ".bag"):
         name = name.removesuffix(suffix)
     return name
 
 
 @dataclass(frozen=True)
-class LoadedInput:
-    """The run's input, read from an MCAP (converted from a course log where needed).
+class Topics:
+    """Which topics and frames of a bag to read; None: found on their own.
 
-    ``mcap_path`` is the MCAP the run read; for a course log it is a temporary conversion in
-    the caller's work folder.
+    ``scan_topic``: the LaserScan topic (needed when a bag has several); ``odom_topic``: the
+    nav_msgs/Odometry topic; ``odom_frame`` / ``base_frame``: the /tf frames odometry is
+    read from when the bag has no Odometry topic (default odom -> base_footprint or
+    base_link).
+    """
+
+    scan_topic: str | None = None
+    odom_topic: str | None = None
+    odom_frame: str | None = None
+    base_frame: str | None = None
+
+
+@dataclass(frozen=True)
+class LoadedInput:
+    """The run's input: scans, odometry and map, read from a bag or a converted course log.
+
+    ``mcap_path`` is the file the run read for a course log (a temporary conversion in the
+    caller's work folder) or an MCAP input; None for other bags. ``warnings`` are one line
+    each, about the map (e.g. unknown pixels read as free) and the log (e.g. invalid beams).
     """
 
     name: str
-    kind: str  # "bundled", "course_log" or "mcap"
+    kind: str  # "bundled", "course_log" or a bag kind ("rosbag2", "db3", "mcap", "rosbag1")
     source: Path
-    mcap_path: Path
+    mcap_path: Path | None
     log: McapLog
     scans: ScanSequence
     grid: OccupancyGrid
     seconds: float
+    warnings: tuple[str, ...] = ()
+
+
+_BAG_SUFFIXES = {".db3": "a rosbag2 SQLite file", ".mcap": "an MCAP file", ".bag": "a ROS 1 bag"}
+_EXPECTED = (
+    "expected a course log (text, .log or .log.gz), a ROS 2 bag (a rosbag2 folder with "
+    "metadata.yaml, a .db3 or an .mcap) or a ROS 1 .bag"
+)
+
+
+def _looks_like_text(path: Path) -> bool:
+    """Return whether ``path`` is gzip or starts like a text file (a course log)."""
+    from converters._open import GZIP_MAGIC
+
+    try:
+        with open(path, "rb") as f:
+            head = f.read(512)
+    except OSError:
+        return True  # let the course-log reader name the problem
+    if head[:2] == GZIP_MAGIC:
+        return True
+    try:
+        head.decode("ascii")
+    except UnicodeDecodeError:
+        return False
+    return b"\x00" not in head
+
+
+def input_kind(path: Path) -> str:
+    """Return the kind of an existing input path: a bag kind or "course_log".
+
+    Raise InputError for a folder that is not a rosbag2 folder and a file that is none of the
+    supported kinds.
+    """
+    from converters.bag_reader import bag_kind
+
+    kind = bag_kind(path)
+    if kind is not None:
+        return kind
+    if path.is_dir():
+        raise InputError(
+            path, f"is a folder without metadata.yaml, not a rosbag2 folder; {_EXPECTED}"
+        )
+    what = _BAG_SUFFIXES.get(path.suffix.lower())
+    if what is not None:
+        raise InputError(path, f"is not {what} (damaged, truncated or misnamed?); {_EXPECTED}")
+    if not _looks_like_text(path):
+        raise InputError(path, f"is not a supported log (binary data); {_EXPECTED}")
+    return "course_log"
+
+
+def _map_warnings(map_path: Path) -> tuple[str, ...]:
+    """Return the warnings of reading the map at ``map_path``."""
+    from converters.maps import load_map
+
+    return load_map(map_path).warnings
 
 
 def load_input(
-    spec: str,
-    map_path: Path | None,
-    workdir: Path,
-    scan_topic: str = "/scan",
-    odom_topic: str = "/odom",
+    spec: str, map_path: Path | None, workdir: Path, topics: Topics | None = None
 ) -> LoadedInput:
-    """Return the input ``spec`` (bundled name, course log or MCAP) read from an MCAP.
+    """Return the input ``spec`` (bundled name, course log or bag) with its map.
 
-    ``scan_topic`` / ``odom_topic`` name the LaserScan and Odometry topics of a foreign bag
-    (our own conversions use the defaults). A course log is converted into ``workdir`` with
-    its map (``map_path`` or the bundled Wean map) on ``/map``. An MCAP's own ``/map`` is
-    used unless ``map_path`` is given.
+    A bag (rosbag2 folder, .db3, .mcap, ROS 1 .bag) is read with its topics and frames found
+    on their own unless ``topics`` names them; its ``/map`` is used unless ``map_path`` is
+    given. A course log is converted into ``workdir`` with its map (``map_path`` or the
+    bundled Wean map) on ``/map`` and read back, so that a course log and its MCAP give the
+    same run.
     """
+    from converters.bag_reader import BagOptions, read_bag
     from converters.convert import convert_log
-    from converters.maps import read_map
-    from converters.mcap_reader import read_mcap
 
     start = time.perf_counter()
+    topics = topics if topics is not None else Topics()
     path = Path(spec)
-    if path.is_file() and is_mcap(path):
+    kind = input_kind(path) if path.exists() else "bundled"
+    if kind not in ("bundled", "course_log"):
         if map_path is not None and not map_path.is_file():
             raise InputError(map_path, "no such map file")
-        log = read_mcap(path, scan_topic=scan_topic, odom_topic=odom_topic)
-        grid = read_map(map_path) if map_path is not None else log.grid
-        if grid is None:
-            raise InputError(path, "the MCAP has no /map; give one with --map")
-        kind, source, mcap_path = "mcap", path, path
+        options = BagOptions(
+            scan_topic=topics.scan_topic, odom_topic=topics.odom_topic,
+            odom_frame=topics.odom_frame, base_frame=topics.base_frame,
+        )  # fmt: skip
+        log = read_bag(path, options)
+        warnings = log.warnings
+        if map_path is not None:
+            from converters.maps import load_map
+
+            read = load_map(map_path)
+            grid, warnings = read.grid, (*read.warnings, *warnings)
+        elif log.grid is not None:
+            grid = log.grid
+        else:
+            raise InputError(path, "the bag has no /map topic; give the map with --map")
+        source, mcap_path = path, (path if kind == "mcap" else None)
     else:
-        kind = "course_log" if path.is_file() else "bundled"
         source = resolve_log(spec)
         log_path, map_file = resolve_log_and_map(spec, map_path)
+        warnings = _map_warnings(map_file) if map_file.suffix.lower() in (".yaml", ".yml") else ()
         mcap_path = workdir / f"{input_stem(log_path)}.mcap"
         convert_log(log_path, map_file, mcap_path)
         try:
-            log = read_mcap(mcap_path, require_map=True)
+            log = read_bag(mcap_path, BagOptions(require_map=True))
         except InputError as exc:  # name the user's log, not the temporary conversion
             raise InputError(log_path, exc.problem) from None
         assert log.grid is not None
         grid = log.grid
+        warnings = (*warnings, *log.warnings)
     return LoadedInput(
         name=input_stem(source),
         kind=kind,
@@ -133,4 +213,5 @@ def load_input(
         scans=log.scans,
         grid=grid,
         seconds=time.perf_counter() - start,
+        warnings=tuple(dict.fromkeys(warnings)),
     )

@@ -29,7 +29,7 @@ from mcl.filter import ParticleFilter
 from mcl.localize import PreparedMap
 from mcl.run import RunResult
 from mcl.types import OccupancyGrid, ScanSequence
-from pipeline.inputs import LoadedInput, load_input
+from pipeline.inputs import LoadedInput, Topics, load_input
 from pipeline.progress import Progress
 from pipeline.resources import check_memory
 from pipeline.summary import build_summary, localization_verdict, summary_line
@@ -60,14 +60,14 @@ class RunOptions:
 
     ``estimate``: "smoothed", the offline estimate (the most likely ancestral path of a final
     hypothesis), or "online", the filter's heaviest cluster at each scan. ``config`` (for
-    programmatic callers) is used instead of ``config_path``. ``live``: also stream the run
+    programmatic callers) is used instead of ``config_path``. ``topics``: a bag's topics and
+    frames (None: found on their own). ``live``: also stream the run
     while it is processed to a new viewer ("spawn") or to a running one (its URL).
     """
 
     input: str = DEFAULT_LOG
     map_path: Path | None = None
-    scan_topic: str = "/scan"
-    odom_topic: str = "/odom"
+    topics: Topics = field(default_factory=Topics)
     output: Path | None = None
     record: bool = True
     config_path: Path | None = None
@@ -259,6 +259,18 @@ def _write_recording(
         live.finish(result=result, beams=beams, info=info, expected_ranges=options.expected_ranges)
 
 
+def _input_mcap(loaded: LoadedInput, workdir: Path) -> Path:
+    """Return an MCAP of the run's input: the one read, or the bag written as one."""
+    if loaded.mcap_path is not None:
+        return loaded.mcap_path
+    from converters.mcap_writer import write_sequences_mcap
+
+    path = workdir / f"{loaded.name}-input.mcap"
+    with path.open("wb") as out:
+        write_sequences_mcap(out, loaded.log.scans, loaded.log.odometry, loaded.grid)
+    return path
+
+
 def _open_live(options: RunOptions, loaded: LoadedInput) -> LiveStream | None:
     """Return the live stream ``options.live`` asks for (None without); it needs the .rrd."""
     if options.live is None:
@@ -272,9 +284,7 @@ def _open_live(options: RunOptions, loaded: LoadedInput) -> LiveStream | None:
 
 def _load(options: RunOptions, workdir: Path) -> LoadedInput:
     """Return the run's input with the ``--scans`` slice applied."""
-    loaded = load_input(
-        options.input, options.map_path, workdir, options.scan_topic, options.odom_topic
-    )
+    loaded = load_input(options.input, options.map_path, workdir, options.topics)
     if options.scans is not None:
         start, stop = options.scans
         scans = loaded.scans
@@ -373,11 +383,13 @@ def run(options: RunOptions, progress: Progress | None = None) -> RunOutcome:
             write_tum(staged.temp("trajectory"), result.t_ns, result.pose)
             outputs["trajectory"] = options.trajectory
         if options.mcap_out is not None:
+            from converters.mcap_writer import ODOM_FRAME
             from converters.results_mcap import write_results_mcap
 
             write_results_mcap(
-                loaded.mcap_path, staged.temp("mcap"), result, scans.odom,
-                odom_frame=loaded.log.odom_frame, particles=history,
+                _input_mcap(loaded, workdir), staged.temp("mcap"), result, scans.odom,
+                odom_frame=loaded.log.odom_frame if loaded.mcap_path is not None else ODOM_FRAME,
+                particles=history,
             )  # fmt: skip
             outputs["mcap"] = options.mcap_out
         timings.outputs = time.perf_counter() - t

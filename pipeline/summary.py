@@ -103,6 +103,7 @@ def build_summary(
         "log": loaded.name,
         "input": str(loaded.source),
         "input_kind": loaded.kind,
+        "warnings": list(loaded.warnings),
         "seed": int(seed),
         "n_scans": s,
         "n_particles": int(cfg.n_particles),

@@ -7,7 +7,9 @@ Classes (per beam, from the estimated pose):
   scan agreement is the share of hits among the non-max beams);
 - ``short``: the reading is shorter than the ray-cast expected range minus the tolerance (an
   obstacle the map does not have: a person, a door, clutter);
-- ``unexplained``: anything else (longer than expected, or off the map).
+- ``unexplained``: anything else (longer than expected, or off the map);
+- ``invalid``: an invalid reading (NaN, mcl.types.ScanSequence): no evidence, counted but
+  never drawn.
 """
 
 from __future__ import annotations
@@ -23,8 +25,14 @@ from mcl.raycast.registry import make_caster
 from mcl.sensors.end_point import end_point_distances, end_point_near_mask
 from mcl.types import F32, F64, OccupancyGrid, ScanSequence
 
-HIT, SHORT, MAX, UNEXPLAINED = 0, 1, 2, 3
-CLASS_NAMES: dict[int, str] = {HIT: "hit", SHORT: "short", MAX: "max", UNEXPLAINED: "unexplained"}
+HIT, SHORT, MAX, UNEXPLAINED, INVALID = 0, 1, 2, 3, 4
+CLASS_NAMES: dict[int, str] = {
+    HIT: "hit",
+    SHORT: "short",
+    MAX: "max",
+    UNEXPLAINED: "unexplained",
+    INVALID: "invalid",
+}
 
 
 @dataclass(frozen=True)
@@ -32,9 +40,9 @@ class BeamClasses:
     """Per-scan beam geometry and classes, S scans by B beams.
 
     ``laser_pose`` float64 (S, 3); ``end_points`` float32 (S, B, 2) measured end points in the
-    map frame; ``expected_m`` float32 (S, B) ray-cast expected ranges; ``expected_points``
-    float32 (S, B, 2) their end points; ``end_point_distance_m`` float64 (S, B) (NaN for max
-    readings); ``classes`` uint8 (S, B).
+    map frame (NaN for invalid readings); ``expected_m`` float32 (S, B) ray-cast expected
+    ranges; ``expected_points`` float32 (S, B, 2) their end points; ``end_point_distance_m``
+    float64 (S, B) (NaN for max and invalid readings); ``classes`` uint8 (S, B).
     """
 
     laser_pose: F64
@@ -49,9 +57,14 @@ class BeamClasses:
         c = np.bincount(self.classes.reshape(-1), minlength=len(CLASS_NAMES))
         return {name: int(c[k]) for k, name in CLASS_NAMES.items()}
 
+    def drawn(self) -> NDArray[np.bool_]:
+        """Return bool (S, B): the beams a recording draws (all but the invalid readings)."""
+        out: NDArray[np.bool_] = self.classes != INVALID
+        return out
+
     def hit_share(self) -> F64:
-        """Return float64 (S,) the share of hits among non-max beams (NaN without any)."""
-        valid = self.classes != MAX
+        """Return float64 (S,) the share of hits among valid non-max beams (NaN without any)."""
+        valid = (self.classes != MAX) & (self.classes != INVALID)
         n = valid.sum(axis=1)
         hits = (self.classes == HIT).sum(axis=1)
         with np.errstate(invalid="ignore", divide="ignore"):
@@ -106,4 +119,5 @@ def classify_beams(
     classes[short] = SHORT
     classes[hit] = HIT
     classes[is_max] = MAX
+    classes[np.isnan(ranges)] = INVALID
     return BeamClasses(lp, end, expected, exp_pts, dist, classes)

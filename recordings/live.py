@@ -100,8 +100,9 @@ class LiveStream:
             self._cloud.append((np.zeros((0, 2), np.float32), np.zeros(0, np.float32)))
         lp = laser_poses(pose[None, :], self.scans.laser_offset[i : i + 1])[0]
         r = np.minimum(self.scans.ranges_m[i].astype(np.float64), self.scans.range_max_m)
-        r = np.where(r >= self.scans.range_max_m, style.MAX_RAY_DRAWN_M, r)
-        a = lp[2] + self._angles
+        valid = ~np.isnan(r)  # invalid readings are not drawn
+        r = np.where(r[valid] >= self.scans.range_max_m, style.MAX_RAY_DRAWN_M, r[valid])
+        a = lp[2] + self._angles[valid]
         ends = np.stack([lp[0] + r * np.cos(a), lp[1] + r * np.sin(a)], axis=1)
         self._rays.append(np.stack([np.broadcast_to(lp[:2], ends.shape), ends], axis=1))
         nan = float("nan")
@@ -146,7 +147,7 @@ class LiveStream:
             indexes=times,
             columns=rr.LineStrips2D.columns(
                 strips=rays, colors=np.tile(np.array(_LIVE_RAY, np.uint8), (rays.shape[0], 1))
-            ).partition(np.full(idx.size, self._angles.size)),
+            ).partition(np.asarray([r.shape[0] for r in self._rays], dtype=np.int64)),
         )  # fmt: skip
         values = np.asarray(self._scalars, dtype=np.float64)
         for k, key in enumerate(("scan_agreement", "ess_share", "n_particles", "spread_m")):

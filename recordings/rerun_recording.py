@@ -363,30 +363,35 @@ def _log_estimate(rec: Any, result: RunResult, times: list[Any]) -> None:
 
 
 def _log_scan(rec: Any, beams: BeamClasses, times: list[Any], expected_ranges: bool) -> None:
-    """Log the scan as rays from the laser (max readings clipped) and its end points."""
+    """Log the scan as rays from the laser (max readings clipped) and its end points.
+
+    Invalid readings (NaN) are not drawn: no ray, no end point, no expected point.
+    """
     import rerun as rr
 
-    s, b = beams.classes.shape
+    s = beams.classes.shape[0]
     if s == 0:
         return
     origin = beams.laser_pose[:, None, :2].astype(np.float32)
     ends = beams.end_points.copy()
     is_max = beams.classes == MAX
+    drawn = beams.drawn()
+    n_drawn = drawn.sum(axis=1)
     d = ends - origin
     length = np.linalg.norm(d, axis=2, keepdims=True)
     clipped = origin + d * (style.MAX_RAY_DRAWN_M / np.maximum(length, 1e-9))
     ends[is_max] = clipped[is_max]
-    segs = np.stack([np.broadcast_to(origin, ends.shape), ends], axis=2).reshape(-1, 2, 2)
-    ids = beams.classes.reshape(-1).astype(np.uint16)
+    segs = np.stack([np.broadcast_to(origin, ends.shape), ends], axis=2)[drawn]
+    ids = beams.classes[drawn].astype(np.uint16)
     lut = np.array([(*style.CLASS_COLORS[k], _RAY_ALPHA) for k in sorted(style.CLASS_COLORS)])
     rec.send_columns(
         "world/scan/rays",
         indexes=times,
         columns=rr.LineStrips2D.columns(
             strips=segs, class_ids=ids, colors=lut[ids].astype(np.uint8)
-        ).partition(np.full(s, b)),
+        ).partition(n_drawn),
     )
-    keep = ~is_max
+    keep = ~is_max & drawn
     rec.send_columns(
         "world/scan/end_points",
         indexes=times,
@@ -405,8 +410,8 @@ def _log_scan(rec: Any, beams: BeamClasses, times: list[Any], expected_ranges: b
         rec.send_columns(
             "world/scan/expected",
             indexes=times,
-            columns=rr.Points2D.columns(positions=beams.expected_points.reshape(-1, 2))
-            .partition(np.full(s, b)),
+            columns=rr.Points2D.columns(positions=beams.expected_points[drawn])
+            .partition(n_drawn),
         )  # fmt: skip
 
 

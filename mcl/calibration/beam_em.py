@@ -5,6 +5,8 @@ Expectation maximization of Probabilistic Robotics (Thrun, Burgard, Fox 2005), T
 (Table 6.1). The data are measured ranges ``z`` and the expected ranges ``z*`` ray-cast at
 known poses, both in metres, flattened to (n,).
 
+- Invalid readings (z NaN, mcl.types.ScanSequence) carry no evidence and are skipped: they are
+  not measurements (``n_measurements`` counts the others) and have no responsibility.
 - Max-range readings are handled exactly: a reading z >= z_max belongs to the max component
   with responsibility 1, any other reading has max responsibility 0, and the ML z_max weight
   is the share of max readings.
@@ -28,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit, prange
+from numpy.typing import NDArray
 
 from mcl.calibration.beam_mixture import (
     INV_SQRT_2PI,
@@ -286,26 +289,35 @@ def _m_step_lambda(
     return lam
 
 
-def _prepare_beam_data(z_m: F64, zstar_m: F64, range_max_m: float) -> tuple[F64, F64]:
-    """Return contiguous float64 (n,) z and z* (z* clipped to [0, z_max]); validate."""
+def _prepare_beam_data(
+    z_m: F64, zstar_m: F64, range_max_m: float
+) -> tuple[F64, F64, NDArray[np.bool_]]:
+    """Return contiguous float64 (m,) z and z* of the valid readings (z* clipped to [0, z_max])
+    and bool (n,) which of the n readings are valid (z not NaN); validate those."""
     z = np.ascontiguousarray(np.asarray(z_m, dtype=np.float64).reshape(-1))
     zs = np.asarray(zstar_m, dtype=np.float64).reshape(-1)
     if z.shape != zs.shape:
         raise ValueError(f"z and z* must have the same size, got {z.shape} and {zs.shape}")
     if not range_max_m > 0:
         raise ValueError(f"range_max_m must be > 0, got {range_max_m}")
+    valid = ~np.isnan(z)
+    if not valid.all():
+        z, zs = np.ascontiguousarray(z[valid]), zs[valid]
     if not (np.all(np.isfinite(z)) and np.all(np.isfinite(zs))):
-        raise ValueError("z and z* must be finite")
+        raise ValueError("z (where not NaN: invalid) and z* must be finite")
     if z.size and z.min() < 0:
         raise ValueError("measured ranges must be >= 0")
-    return z, np.ascontiguousarray(np.clip(zs, 0.0, range_max_m))
+    return z, np.ascontiguousarray(np.clip(zs, 0.0, range_max_m)), valid
 
 
 def beam_responsibilities(
     z_m: F64, zstar_m: F64, params: BeamIntrinsics, range_max_m: float
 ) -> F64:
-    """Return float64 (n, 4) responsibilities of hit, short, max, rand per reading (E-step)."""
-    z, zs = _prepare_beam_data(z_m, zstar_m, range_max_m)
+    """Return float64 (n, 4) responsibilities of hit, short, max, rand per reading (E-step).
+
+    An invalid (NaN) reading belongs to no component: its row is 0.
+    """
+    z, zs, valid = _prepare_beam_data(z_m, zstar_m, range_max_m)
     zh, zsw, zm, zr = params.weights()
     e_hit, e_short, _ = _e_step(
         z, zs, float(range_max_m), zh, zsw, zm, zr, params.sigma_hit_m,
@@ -314,14 +326,22 @@ def beam_responsibilities(
     is_max = z >= range_max_m
     e_max = is_max.astype(np.float64)
     e_rand = np.where(is_max, 0.0, 1.0 - e_hit - e_short)
-    return np.stack([e_hit, e_short, e_max, np.maximum(e_rand, 0.0)], axis=1)
+    out = np.stack([e_hit, e_short, e_max, np.maximum(e_rand, 0.0)], axis=1)
+    if valid.all():
+        return out
+    full = np.zeros((valid.shape[0], 4))
+    full[valid] = out
+    return full
 
 
 def beam_log_likelihood(
     z_m: F64, zstar_m: F64, params: BeamIntrinsics, range_max_m: float
 ) -> float:
-    """Return sum log p(z | z*) over readings (n,), max readings as point-mass probabilities."""
-    z, zs = _prepare_beam_data(z_m, zstar_m, range_max_m)
+    """Return sum log p(z | z*) over readings (n,), max readings as point-mass probabilities.
+
+    Invalid (NaN) readings are skipped.
+    """
+    z, zs, _ = _prepare_beam_data(z_m, zstar_m, range_max_m)
     zh, zsw, zm, zr = params.weights()
     _, _, stats = _e_step(
         z, zs, float(range_max_m), zh, zsw, zm, zr, params.sigma_hit_m,
@@ -349,11 +369,12 @@ def fit_beam_model(
     by less than ``tolerance`` (nats) in one iteration, or after ``max_iterations``.
     ``initial`` defaults to the shipped BeamModelParams. Deterministic for given inputs.
     ``on_iteration(k, log_likelihood)`` is called after each E-step (k = 0: the start).
+    Invalid (NaN) readings are skipped (``n_measurements`` counts the valid ones).
     """
-    z, zs = _prepare_beam_data(z_m, zstar_m, range_max_m)
+    z, zs, _ = _prepare_beam_data(z_m, zstar_m, range_max_m)
     n = int(z.size)
     if n == 0:
-        raise ValueError("no measurements to fit")
+        raise ValueError("no measurements to fit (invalid NaN readings are not measurements)")
     if max_iterations < 1 or not tolerance > 0:
         raise ValueError("max_iterations >= 1 and tolerance > 0 required")
     z_max = float(range_max_m)

@@ -106,7 +106,7 @@ class BeamIntrinsics:
             sigma_hit_m=self.sigma_hit_m,
             sigma_hit_global_m=max(base.sigma_hit_global_m, self.sigma_hit_m),
             lambda_short_per_m=self.lambda_short_per_m,
-            beam_step=base.beam_step,
+            n_beams_used=base.n_beams_used,
             tempering=base.tempering,
             table_resolution_m=base.table_resolution_m,
         )

@@ -85,8 +85,9 @@ def model_slice(
 ) -> ModelSlice:
     """Return the model for z* and the readings z (n,) whose expected ranges (n,) are near it.
 
-    The window half-width defaults to max(0.15 m, 2.5% of z*). The model is averaged over at
-    most ``max_average`` of the window's expected ranges (evenly spaced in sorted order).
+    Invalid (NaN) readings are skipped. The window half-width defaults to max(0.15 m, 2.5% of
+    z*). The model is averaged over at most ``max_average`` of the window's expected ranges
+    (evenly spaced in sorted order).
     """
     w = half_width_m if half_width_m is not None else max(0.15, 0.025 * z_star_m)
     readings = np.zeros(0)
@@ -94,7 +95,7 @@ def model_slice(
     if readings_z_m is not None and readings_zstar_m is not None:
         zr = np.asarray(readings_z_m, dtype=np.float64).reshape(-1)
         zsr = np.asarray(readings_zstar_m, dtype=np.float64).reshape(-1)
-        sel = np.abs(zsr - z_star_m) <= w
+        sel = (np.abs(zsr - z_star_m) <= w) & ~np.isnan(zr)  # invalid readings: skipped
         readings = zr[sel]
         if readings.size:
             srt = np.sort(zsr[sel])

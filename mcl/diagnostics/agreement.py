@@ -2,7 +2,7 @@
 
 A truth-free check of a pose against the map (the health signal of every step, and the
 challenger's switching gate, mcl.recovery.challenger): beams ending within a tolerance of an
-occupied cell count as explained; max-range readings do not count.
+occupied cell count as explained; max-range and invalid (NaN) readings do not count.
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ def scan_agreement(
     amap: AgreementMap, pose: F64, scan: Scan, beam_angles_rad: F64, range_max_m: float,
     tolerance_m: float,
 ) -> float:  # fmt: skip
-    """Return the share of non-max beams whose end point is within ``tolerance_m`` of an
+    """Return the share of valid non-max beams whose end point is within ``tolerance_m`` of an
     obstacle of ``amap`` for robot pose (3,); beams at ``beam_angles_rad`` (B,). NaN: none."""
     near = end_point_near_mask(
         np.asarray(pose, dtype=np.float64), scan.offset, beam_angles_rad, scan.ranges_m,
@@ -65,7 +65,8 @@ class ScanAgreement:
     tolerance_m: float
 
     def __call__(self, pose: F64, scan: Scan) -> float:
-        """Return the share of non-max beams of ``scan`` ending near an obstacle from pose (3,)."""
+        """Return the share of valid non-max beams of ``scan`` ending near an obstacle from pose
+        (3,)."""
         return scan_agreement(
             self.amap, pose, scan, self.beam_angles_rad, self.range_max_m, self.tolerance_m
         )

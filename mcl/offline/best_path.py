@@ -40,7 +40,7 @@ def path_scorer(pm: PreparedMap, config: FilterConfig, sensor: SensorModel,
         return sensor
     params = LikelihoodFieldParams(
         z_hit=1.0 - sp.z_rand, z_rand=sp.z_rand, sigma_hit_m=sp.sigma_hit_m,
-        max_distance_m=sp.max_distance_m, beam_step=sp.beam_step, tempering=1.0,
+        max_distance_m=sp.max_distance_m, n_beams_used=sp.n_beams_used, tempering=1.0,
     )  # fmt: skip
     a = pm.agreement
     return LikelihoodFieldModel(
@@ -54,12 +54,16 @@ def best_smoothed_path(
     ranges_m: F64,
     scorer: SensorModel | None = None,
     refine_map: AgreementMap | None = None,
+    converged_index: int = -1,
 ) -> F64:
     """Return float64 (S, 3): the most likely ancestral path among the final hypotheses
-    (``_best_path``), its standing start holding the pose at which the robot starts to move
-    (mcl.offline.standing)."""
+    (``_best_path``), its standing start holding the pose at which the robot starts to move,
+    or where the filter converges (``converged_index``) within the estimator's converged
+    spread of driving after that (mcl.offline.standing)."""
     path = _best_path(pf, scans, ranges_m, scorer, refine_map)
-    return hold_standing_start(path, np.asarray(scans.odom, dtype=np.float64), pf.config.motion)
+    odom = np.asarray(scans.odom, dtype=np.float64)
+    carry_m = pf.config.estimator.converged_spread_m
+    return hold_standing_start(path, odom, pf.config.motion, converged_index, carry_m)
 
 
 def _best_path(

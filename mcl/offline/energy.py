@@ -21,6 +21,7 @@ from numba import njit, prange
 from mcl.geometry import compose_delta, laser_pose, wrap_angle, wrap_angles
 from mcl.offline.smoothing import RefineParams
 from mcl.raycast.distance import distance_transform_m, signed_distance_m
+from mcl.sensors.scan_geometry import beam_selection
 from mcl.types import F64
 
 __all__ = [
@@ -156,10 +157,15 @@ def build_problem(
     occupied: np.ndarray, resolution_m: float, origin_x_m: float, origin_y_m: float,
     p: RefineParams, signed: bool = True,
 ) -> Problem:  # fmt: skip
-    """Return the kernels' arrays: beams (every beam_step-th, valid first), prior stds, map."""
-    r = np.asarray(ranges_m, dtype=np.float64)[:, :: p.beam_step]
-    a = np.asarray(beam_angles_rad, dtype=np.float64)[:: p.beam_step]
-    valid = r < range_max_m
+    """Return the kernels' arrays: beams (the used ones, valid first), prior stds, map.
+
+    The used beams are ``beam_selection(B, p.n_beams_used)``; a beam is valid when its reading
+    is below ``range_max_m`` (max-range and invalid NaN readings are not: they are skipped).
+    """
+    k = beam_selection(np.asarray(beam_angles_rad).shape[0], p.n_beams_used)
+    r = np.asarray(ranges_m, dtype=np.float64)[:, k]
+    a = np.asarray(beam_angles_rad, dtype=np.float64)[k]
+    valid = r < range_max_m  # False for NaN
     order = np.argsort(~valid, axis=1, kind="stable")  # valid beams first, in beam order
     rs = np.take_along_axis(r, order, axis=1)
     as_ = a[order]

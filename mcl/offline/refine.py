@@ -92,7 +92,7 @@ def refine_paths(
     poses, ``laser_offset`` (S, 3), ``ranges_m`` (S, B) with ``beam_angles_rad`` (B,);
     ``occupied`` uint8 (nx, ny) the obstacle cells, on the grid of ``resolution_m`` and
     origin; an end point's distance is to the obstacles' surface, signed
-    (mcl.raycast.distance.signed_distance_m). Max-range readings are skipped.
+    (mcl.raycast.distance.signed_distance_m). Max-range and invalid (NaN) readings are skipped.
     """
     arr = _check(paths, odom)
     pr = build_problem(odom, laser_offset, ranges_m, beam_angles_rad, range_max_m, occupied,

@@ -41,7 +41,14 @@ class RefineParams:
     max_distance_m: float = param(
         1.0, "End point distances beyond this are clamped.", unit="m", source="Thrun Table 6.3"
     )
-    beam_step: int = param(2, "Use every beam_step-th beam for the score.", unit="count")
+    n_beams_used: int = param(
+        90,
+        "Beams per scan used by the end-point energy and score, spread evenly over the field of "
+        "view: every (n // n_beams_used)-th of a scan's n beams, from the first (at least "
+        "n_beams_used of them; 0 = all beams). Max-range and invalid (NaN) readings among them "
+        "are skipped.",
+        unit="count",
+    )
     odom_sigma_m: float = param(
         0.002,
         "The prior's std of each position component about the odometry's prediction from the "
@@ -102,8 +109,8 @@ class RefineParams:
     def __post_init__(self) -> None:
         if not (self.sigma_hit_m > 0 and self.max_distance_m > 0 and 0 < self.z_rand < 1):
             raise ValueError("need sigma_hit_m > 0, max_distance_m > 0 and 0 < z_rand < 1")
-        if self.beam_step < 1 or self.iterations < 0:
-            raise ValueError("need beam_step >= 1 and iterations >= 0")
+        if self.n_beams_used < 0 or self.iterations < 0:
+            raise ValueError("need n_beams_used >= 0 and iterations >= 0")
         if not (self.odom_sigma_m > 0 and self.odom_sigma_rad > 0):
             raise ValueError("need odom_sigma_m > 0 and odom_sigma_rad > 0")
         if self.odom_sigma_per_m < 0 or self.odom_sigma_per_turn < 0:
@@ -117,7 +124,7 @@ _REFINE_FIELDS = {
     "sigma_hit_m": "sigma_hit_m",
     "max_distance_m": "max_distance_m",
     "z_rand": "z_rand",
-    "beam_step": "beam_step",
+    "n_beams_used": "n_beams_used",
     "odom_sigma_m": "odom_sigma_m",
     "odom_sigma_per_m": "odom_sigma_per_m",
     "odom_sigma_rad": "odom_sigma_rad",
@@ -157,7 +164,7 @@ class SmoothingParams:
     sigma_hit_m: float = _refine_field("sigma_hit_m")
     max_distance_m: float = _refine_field("max_distance_m")
     z_rand: float = _refine_field("z_rand")
-    beam_step: int = _refine_field("beam_step")
+    n_beams_used: int = _refine_field("n_beams_used")
     refine: bool = param(
         True,
         "Before the score, move each candidate path's poses to the nearby minimum of the "
@@ -177,8 +184,8 @@ class SmoothingParams:
 
     def __post_init__(self) -> None:
         self.refine_params()  # validates the refinement's fields
-        if self.candidates < 1 or self.beam_step < 1:
-            raise ValueError("candidates and beam_step must be >= 1")
+        if self.candidates < 1 or self.n_beams_used < 0:
+            raise ValueError("need candidates >= 1 and n_beams_used >= 0")
         if self.score not in SMOOTH_SCORES:
             raise ValueError(f"unknown smoothing score {self.score!r}; use one of {SMOOTH_SCORES}")
         if self.score == "refined" and not self.refine:

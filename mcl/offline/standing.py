@@ -30,12 +30,19 @@ def first_moving_scan(odom: F64, params: OdometryMotionParams) -> int:
     return int(o.shape[0])
 
 
-def hold_standing_start(path: F64, odom: F64, params: OdometryMotionParams) -> F64:
-    """Return a copy of ``path`` (S, 3) whose standing start holds the first moving pose.
+def hold_standing_start(
+    path: F64, odom: F64, params: OdometryMotionParams, converged_index: int = -1,
+    max_carry_m: float = 0.0,
+) -> F64:  # fmt: skip
+    """Return a copy of ``path`` (S, 3) whose standing start holds the pose where it localizes.
 
-    Scans before ``first_moving_scan`` take the path's pose at that scan moved back by the
-    odometry (S, 3) between them (Thrun et al. 2005, Table 5.6, noise-free). When the robot
-    never passes the gate, the last pose is carried back the same way.
+    The anchor is the first moving scan (``first_moving_scan``), or the scan from which the
+    filter stays converged (``converged_index``) when that comes later and the robot has
+    driven at most ``max_carry_m`` (m) between the two by the odometry (S, 3): the filter
+    localizes only once it moves, and so little odometry is more certain than the path's
+    unconverged poses. Every scan before the anchor takes its pose moved back by the odometry
+    between them (Thrun et al. 2005, Table 5.6, noise-free). When the robot never passes the
+    gate, the last pose is carried back the same way.
     """
     out = np.array(path, dtype=np.float64, copy=True)
     o = np.asarray(odom, dtype=np.float64)
@@ -45,6 +52,10 @@ def hold_standing_start(path: F64, odom: F64, params: OdometryMotionParams) -> F
     if s == 0:
         return out
     m = min(first_moving_scan(o, params), s - 1)
+    if m < converged_index < s:
+        driven_m = float(np.hypot(*np.diff(o[m : converged_index + 1, :2], axis=0).T).sum())
+        if driven_m <= max_carry_m:
+            m = converged_index
     for i in range(m):  # the standing scans
         out[i] = compose_delta(out[m], o[m], o[i])
     return out

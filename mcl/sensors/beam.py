@@ -2,7 +2,8 @@
 
 A mixture of a Gaussian hit truncated to [0, z_max], an exponential short reading, a max-range
 point mass and a uniform random reading. Beams are combined as a tempered sum of
-log-likelihoods, ``tempering * sum_k log p(z_k | x)``, over every ``beam_step``-th beam. The
+log-likelihoods, ``tempering * sum_k log p(z_k | x)``, over ``n_beams_used`` beams spread over
+the field of view (mcl.sensors.scan_geometry.beam_selection), invalid (NaN) readings skipped. The
 fast path tabulates log p(z | z*) (:class:`BeamTable`) and, with a range table, fuses the ray
 lookup and the model in one kernel (:func:`beam_loglik_range_table`).
 """
@@ -76,8 +77,12 @@ class BeamModelParams:
         unit="1/m",
         source="lambda_short, Thrun Table 6.1",
     )
-    beam_step: int = param(
-        2, "Use every beam_step-th beam of a scan (1 = all beams).", unit="count"
+    n_beams_used: int = param(
+        90,
+        "Beams per scan used by the model, spread evenly over the field of view: every "
+        "(n // n_beams_used)-th of a scan's n beams, from the first (at least n_beams_used "
+        "of them; 0 = all beams). Invalid (NaN) readings among them are skipped.",
+        unit="count",
     )
     tempering: float = param(
         0.1,
@@ -100,9 +105,9 @@ class BeamModelParams:
             raise ValueError("mixture weights and sigmas must be finite")
         if not (math.isfinite(self.lambda_short_per_m) and math.isfinite(self.tempering)):
             raise ValueError("lambda_short_per_m and tempering must be finite")
-        if self.beam_step < 1 or not self.tempering > 0 or not self.table_resolution_m >= 1e-3:
+        if self.n_beams_used < 0 or not self.tempering > 0 or not self.table_resolution_m >= 1e-3:
             raise ValueError(
-                "beam_step >= 1, tempering > 0, table_resolution_m >= 0.001 m required"
+                "n_beams_used >= 0, tempering > 0, table_resolution_m >= 0.001 m required"
             )
 
     def weights(self) -> tuple[float, float, float, float]:
@@ -160,8 +165,13 @@ class BeamTable:
         return int(self.log_p.shape[0])
 
     def z_bins(self, ranges_m: F32 | F64) -> np.ndarray:
-        """Return int32 z-bin indices (B,) of measured ranges; max readings map to the last bin."""
+        """Return int32 z-bin indices (B,) of measured ranges; max readings map to the last bin.
+
+        Invalid (NaN) readings have no bin: skip them first (scan_geometry.valid_beams).
+        """
         r = np.asarray(ranges_m, dtype=np.float64)
+        if np.isnan(r).any():
+            raise ValueError("NaN (invalid) readings have no z bin: skip them first")
         b = np.floor(r / self.resolution_m + 0.5).astype(np.int64)
         b = np.clip(b, 0, self.n_bins - 2)
         b[r >= self.range_max_m] = self.n_bins - 1

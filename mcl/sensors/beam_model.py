@@ -21,7 +21,7 @@ from mcl.sensors.beam import (
     beam_loglik_range_table,
     build_beam_table,
 )
-from mcl.sensors.scan_geometry import ScanGeometry
+from mcl.sensors.scan_geometry import ScanGeometry, beam_selection, valid_beams
 from mcl.types import F64, Scan
 
 __all__ = ["Admissible", "BeamModel"]
@@ -74,7 +74,7 @@ class BeamModel:
         if self.params.sigma_hit_global_m != self.params.sigma_hit_m:
             broad = replace(self.params, sigma_hit_m=self.params.sigma_hit_global_m)
             self.global_table = build_beam_table(broad, self.geometry.range_max_m)
-        k = np.arange(0, self.geometry.n_beams, self.params.beam_step, dtype=np.int64)
+        k = beam_selection(self.geometry.n_beams, self.params.n_beams_used)
         self.beam_idx = k
         self.beam_angles = self.geometry.beam_angles_rad()[k]
         zr = self.params.weights()[3]
@@ -83,18 +83,25 @@ class BeamModel:
     def log_likelihood(self, particles: Particles, scan: Scan, converged: bool = True) -> F64:
         """Return tempering x sum_k log p(z_k | z*_k) for N particles, float64 (N,).
 
-        Uses the broad (sigma_hit_global_m) table until the filter has ``converged``.
+        Uses the broad (sigma_hit_global_m) table until the filter has ``converged``. The sum
+        runs over the used beams whose reading is valid (not NaN); none valid: 0.
         """
         p = particles
         table = self.table if converged else self.global_table
-        z_bins = table.z_bins(scan.ranges_m[self.beam_idx])
+        beam_idx = valid_beams(scan.ranges_m, self.beam_idx)
+        if beam_idx.shape[0] == 0:
+            return np.zeros(len(p))
+        angles = self.beam_angles
+        if beam_idx is not self.beam_idx:
+            angles = self.geometry.beam_angles_rad()[beam_idx]
+        z_bins = table.z_bins(scan.ranges_m[beam_idx])
         offset = np.ascontiguousarray(scan.offset, dtype=np.float64)
         t = self.range_table
         if t is not None:
             ll = beam_loglik_range_table(
                 p.x, p.y, p.theta, offset,
                 self.geometry.angle_min_rad, self.geometry.angle_increment_rad,
-                self.beam_idx, z_bins, t.cell_index, t.ranges_cm, t.n_angles,
+                beam_idx, z_bins, t.cell_index, t.ranges_cm, t.n_angles,
                 t.resolution_m, t.origin_x_m, t.origin_y_m,
                 table.log_p, table.resolution_m, self.off_map_log_p, self.admissible.mask,
             )  # fmt: skip
@@ -105,12 +112,16 @@ class BeamModel:
                 e = min(s + _CHUNK, len(p))
                 robot = np.stack((p.x[s:e], p.y[s:e], p.theta[s:e]), axis=1)
                 poses = laser_poses(robot, offset)
-                exp = self.caster.cast_many(poses, self.beam_angles, self.geometry.range_max_m)
+                exp = self.caster.cast_many(poses, angles, self.geometry.range_max_m)
                 ll[s:e] = beam_loglik_expected(exp, z_bins, table.log_p, table.resolution_m)
-            ll[~self.admissible.contains(p.x, p.y)] = self.off_map_log_p * self.beam_idx.shape[0]
+            ll[~self.admissible.contains(p.x, p.y)] = self.off_map_log_p * beam_idx.shape[0]
         out: F64 = self.params.tempering * ll
         return out
 
     def nats_per_measurement(self, scan: Scan) -> float:
-        """Return 1 / (tempering x beams used): tempered log-likelihood -> nats per beam."""
-        return 1.0 / (self.params.tempering * self.beam_idx.shape[0])
+        """Return 1 / (tempering x valid beams used): tempered log-likelihood -> nats per beam.
+
+        0 when no used beam of ``scan`` is valid (its log-likelihood is 0: no evidence).
+        """
+        n = valid_beams(scan.ranges_m, self.beam_idx).shape[0]
+        return 1.0 / (self.params.tempering * n) if n else 0.0

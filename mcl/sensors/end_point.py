@@ -31,7 +31,7 @@ def end_point_distances(
 ) -> F64:
     """Return float64 (B,) distance (m) from each beam end point to the nearest obstacle.
 
-    NaN for max-range readings; +inf for end points off the map.
+    NaN for max-range and invalid (NaN) readings; +inf for end points off the map.
     """
     lx, ly, lt = laser_pose(pose[0], pose[1], pose[2], offset)
     k = beam_angles_rad.shape[0]
@@ -40,7 +40,7 @@ def end_point_distances(
     out = np.empty(k)
     for j in range(k):
         z = ranges_m[j]
-        if z >= range_max_m:
+        if not z < range_max_m:  # max-range, or NaN: invalid
             out[j] = np.nan
             continue
         a = lt + beam_angles_rad[j]
@@ -68,7 +68,8 @@ def end_point_near_mask(
 ) -> np.ndarray:
     """Return int8 (B,): 1 where a beam's end point lies within tolerance_m of an occupied cell.
 
-    0 where it does not (or lies off the map), -1 for max-range readings. The distance is
+    0 where it does not (or lies off the map), -1 for max-range and invalid (NaN) readings
+    (neither has an end point). The distance is
     exact: from the end point to the nearest occupied cell's square of the uint8 (nx, ny)
     grid, searched over the window of cells the tolerance can reach.
     """
@@ -80,7 +81,7 @@ def end_point_near_mask(
     out = np.zeros(beam_angles_rad.shape[0], dtype=np.int8)
     for j in range(beam_angles_rad.shape[0]):
         z = ranges_m[j]
-        if z >= range_max_m:
+        if not z < range_max_m:  # max-range, or NaN: invalid
             out[j] = -1
             continue
         a = lt + beam_angles_rad[j]

@@ -16,7 +16,7 @@ from mcl.geometry import laser_pose
 from mcl.params import param
 from mcl.particles import Particles
 from mcl.sensors.beam_model import Admissible
-from mcl.sensors.scan_geometry import ScanGeometry
+from mcl.sensors.scan_geometry import ScanGeometry, beam_selection, valid_beams
 from mcl.types import F64, Scan
 
 __all__ = ["LikelihoodFieldModel", "LikelihoodFieldParams", "likelihood_field_loglik"]
@@ -24,7 +24,8 @@ __all__ = ["LikelihoodFieldModel", "LikelihoodFieldParams", "likelihood_field_lo
 
 @dataclass(frozen=True)
 class LikelihoodFieldParams:
-    """Likelihood-field (end-point) model, Thrun Table 6.3; max-range readings are skipped."""
+    """Likelihood-field (end-point) model, Thrun Table 6.3; max-range and invalid readings are
+    skipped."""
 
     z_hit: float = param(
         0.9,
@@ -48,16 +49,20 @@ class LikelihoodFieldParams:
         unit="m",
         source="AMCL laser_likelihood_max_dist",
     )
-    beam_step: int = param(
-        2, "Use every beam_step-th beam (max-range readings are skipped).", unit="count"
+    n_beams_used: int = param(
+        90,
+        "Beams per scan used by the model, spread evenly over the field of view: every "
+        "(n // n_beams_used)-th of a scan's n beams, from the first (at least n_beams_used "
+        "of them; 0 = all beams). Max-range and invalid (NaN) readings among them are skipped.",
+        unit="count",
     )
     tempering: float = param(0.1, "Exponent on the product of beam likelihoods (1 = plain Bayes).")
 
     def __post_init__(self) -> None:
         if self.z_hit < 0 or self.z_rand <= 0:
             raise ValueError("z_hit >= 0 and z_rand > 0 required")
-        if not self.sigma_hit_m > 0 or self.beam_step < 1 or not self.tempering > 0:
-            raise ValueError("sigma_hit_m > 0, beam_step >= 1, tempering > 0 required")
+        if not self.sigma_hit_m > 0 or self.n_beams_used < 0 or not self.tempering > 0:
+            raise ValueError("sigma_hit_m > 0, n_beams_used >= 0, tempering > 0 required")
 
 
 @njit(cache=True, parallel=True)
@@ -81,7 +86,8 @@ def likelihood_field_loglik(
     """Return sum over beams of log(z_hit N(d; 0, sigma) + z_rand / z_max), Thrun Table 6.3.
 
     d is the distance (m) from each beam end point to the nearest obstacle, from ``dist_m``
-    (nx, ny); end points off the map use ``max_distance_m``; max-range readings are skipped.
+    (nx, ny); end points off the map use ``max_distance_m``; max-range and invalid (NaN)
+    readings are skipped.
     """
     n = x.shape[0]
     k = beam_angles_rad.shape[0]
@@ -96,7 +102,7 @@ def likelihood_field_loglik(
         s = 0.0
         for j in range(k):
             z = ranges_m[j]
-            if z >= range_max_m:
+            if not z < range_max_m:  # max-range, or NaN: invalid
                 continue
             a = lt + beam_angles_rad[j]
             ex = lx + z * math.cos(a)
@@ -125,7 +131,7 @@ class LikelihoodFieldModel:
     name: str = "likelihood_field"
 
     def __post_init__(self) -> None:
-        k = np.arange(0, self.geometry.n_beams, self.params.beam_step, dtype=np.int64)
+        k = beam_selection(self.geometry.n_beams, self.params.n_beams_used)
         self.beam_idx = k
         self.beam_angles = self.geometry.beam_angles_rad()[k]
         s = self.params.z_hit + self.params.z_rand
@@ -134,7 +140,10 @@ class LikelihoodFieldModel:
         self.dist = np.ascontiguousarray(self.dist_m, dtype=np.float64)
 
     def log_likelihood(self, particles: Particles, scan: Scan, converged: bool = True) -> F64:
-        """Return tempering x sum_k log p(z_k | x) for N particles, float64 (N,)."""
+        """Return tempering x sum_k log p(z_k | x) for N particles, float64 (N,).
+
+        The sum runs over the used beams with a valid (not NaN) reading below range_max.
+        """
         p = particles
         ll = likelihood_field_loglik(
             p.x, p.y, p.theta, np.ascontiguousarray(scan.offset, dtype=np.float64),
@@ -144,10 +153,15 @@ class LikelihoodFieldModel:
             self.params.max_distance_m,
         )  # fmt: skip
         floor = np.log(self.z_rand / self.geometry.range_max_m) - 1.0
-        ll[~self.admissible.contains(p.x, p.y)] = floor * self.beam_idx.shape[0]
+        n_valid = valid_beams(scan.ranges_m, self.beam_idx).shape[0]
+        ll[~self.admissible.contains(p.x, p.y)] = floor * n_valid
         out: F64 = self.params.tempering * ll
         return out
 
     def nats_per_measurement(self, scan: Scan) -> float:
-        """Return 1 / (tempering x beams used): tempered log-likelihood -> nats per beam."""
-        return 1.0 / (self.params.tempering * self.beam_idx.shape[0])
+        """Return 1 / (tempering x valid beams used): tempered log-likelihood -> nats per beam.
+
+        0 when no used beam of ``scan`` is valid (its log-likelihood is 0: no evidence).
+        """
+        n = valid_beams(scan.ranges_m, self.beam_idx).shape[0]
+        return 1.0 / (self.params.tempering * n) if n else 0.0

@@ -54,6 +54,12 @@ class DriveParams:
     pause_max_s: float = param(
         3.0, "Longest pause at a waypoint (its duration is uniform in [0, this]).", unit="s"
     )
+    start_pause_min_s: float = param(
+        0.0,
+        "The robot stands still at first for at least this; the time is uniform in "
+        "[start_pause_min, start_pause_max].",
+        unit="s",
+    )
     start_pause_max_s: float = param(
         2.0, "The robot stands still at first for up to this (uniform).", unit="s"
     )
@@ -66,6 +72,8 @@ class DriveParams:
             raise ValueError("turn rate and acceleration limits must be > 0")
         if self.lookahead_m <= 0 or self.dt_s <= 0 or self.dt_s > 0.1:
             raise ValueError("lookahead_m must be > 0 and dt_s in (0, 0.1]")
+        if not (0.0 <= self.start_pause_min_s <= self.start_pause_max_s):
+            raise ValueError("need 0 <= start_pause_min_s <= start_pause_max_s")
         if round(self.dt_s * 1e9) % 1000:
             raise ValueError("dt_s must be a whole number of microseconds (course log stamps)")
 

@@ -1,10 +1,15 @@
 """Simulate laser scans: exact map ranges, then the beam model's noise.
 
-180 beams over 180 degrees from a laser 25 cm ahead of the robot centre (the Wean robot),
-ray-cast exactly in the map (Amanatides & Woo 1987, ``mcl.raycast.exact``), then corrupted
-per beam as the four-part beam model describes (Thrun, Burgard, Fox 2005, Sec. 6.3): Gaussian
-noise on hits, short readings (truncated exponential), max-range failures and uniform random
-readings, and rounded to whole centimetres like the course logs.
+By default 180 beams over 180 degrees from a laser 25 cm ahead of the robot centre (the Wean
+robot); any field of view, beam count and planar mount (offset, yaw, upside down) can be set.
+Ranges are ray-cast exactly in the map (Amanatides & Woo 1987, ``mcl.raycast.exact``), then
+corrupted per beam as the four-part beam model describes (Thrun, Burgard, Fox 2005, Sec. 6.3):
+Gaussian noise on hits, short readings (truncated exponential), max-range failures and uniform
+random readings, rounded to whole centimetres like the course logs; optionally a share of
+invalid readings (NaN). A reading at ``range_max_m`` is a no-return.
+
+An upside-down laser (rolled by pi about its x axis) sees its beam k at ``-angle_k`` in the
+planar mount frame: ``mount_beam_angles_rad`` gives the angles the rays are cast along.
 """
 
 from __future__ import annotations
@@ -55,6 +60,30 @@ class LaserParams:
     offset_x_m: float = param(
         0.25, "The laser sits this far ahead of the robot centre (Wean: 0.25 m).", unit="m"
     )
+    offset_y_m: float = param(
+        0.0, "The laser sits this far left of the robot centre (Wean: 0).", unit="m"
+    )
+    offset_yaw_rad: float = param(
+        0.0, "Yaw of the laser mount in the robot frame (Wean: 0, facing forward).", unit="rad"
+    )
+    upside_down: bool = param(
+        False,
+        "The laser is mounted upside down (rolled by pi): its beams sweep clockwise as seen "
+        "from above, so beam k points at -angle_k in the mount frame.",
+        unit="bool",
+    )
+    range_min_m: float = param(
+        0.0,
+        "Readings below this are invalid (REP 117); the simulator reports them as drawn and "
+        "a reader drops them.",
+        unit="m",
+    )
+    p_invalid: float = param(
+        0.0,
+        "Share of readings replaced by NaN (invalid: no measurement), drawn per beam after the "
+        "noise; 0 draws nothing.",
+        unit="probability 0..1",
+    )
     occupied_threshold: float = param(
         0.35,
         "P(occupied) at or above which a cell stops a ray (the world the laser sees; unknown "
@@ -103,6 +132,14 @@ class LaserParams:
             raise ValueError(f"p_short, p_max, p_rand must be >= 0 with sum <= 1, got {probs}")
         if self.sigma_hit_m < 0 or self.lambda_short_per_m <= 0:
             raise ValueError("sigma_hit_m must be >= 0 and lambda_short_per_m > 0")
+        if not (0.0 <= self.range_min_m < self.range_max_m):
+            raise ValueError("need 0 <= range_min_m < range_max_m")
+        if not (0.0 <= self.p_invalid < 1.0):
+            raise ValueError(f"p_invalid must be in [0, 1), got {self.p_invalid}")
+        if self.angle_increment_rad <= 0 or self.n_beams * self.angle_increment_rad > (
+            2 * math.pi + 1e-9
+        ):
+            raise ValueError("need angle_increment_rad > 0 and a field of view of at most 360 deg")
 
     def beam_angles_rad(self) -> F64:
         """Return float64 (n_beams,) beam angles in the laser frame."""
@@ -110,6 +147,17 @@ class LaserParams:
             self.n_beams, dtype=np.float64
         )
         return out
+
+    def mount_beam_angles_rad(self) -> F64:
+        """Return float64 (n_beams,) beam angles in the mount frame (negated when upside down)."""
+        angles = self.beam_angles_rad()
+        out: F64 = -angles if self.upside_down else angles
+        return out
+
+    @property
+    def mount_offset(self) -> F64:
+        """Return float64 (3,) the planar laser mount in the robot frame (x_m, y_m, yaw_rad)."""
+        return np.array([self.offset_x_m, self.offset_y_m, self.offset_yaw_rad])
 
 
 def beam_noise(true_m: F64, params: LaserParams, rng: np.random.Generator) -> F32:
@@ -138,6 +186,8 @@ def beam_noise(true_m: F64, params: LaserParams, rng: np.random.Generator) -> F3
     q = params.range_resolution_m
     z = np.round(np.clip(z, 0.0, zmax) / q) * q
     z = np.minimum(z, zmax)
+    if params.p_invalid > 0.0:
+        z = np.where(rng.random(shape) < params.p_invalid, np.nan, z)
     out: F32 = z.astype(np.float32)
     return out
 
@@ -147,7 +197,7 @@ def true_ranges_m(grid: OccupancyGrid, laser_poses: F64, params: LaserParams) ->
     ray_map = prepare_ray_map(grid, params.occupied_threshold)
     out = cast_exact_many(
         ray_map.occupied, ray_map.resolution_m, ray_map.origin_x_m, ray_map.origin_y_m,
-        np.ascontiguousarray(laser_poses, dtype=np.float64), params.beam_angles_rad(),
+        np.ascontiguousarray(laser_poses, dtype=np.float64), params.mount_beam_angles_rad(),
         float(params.range_max_m),
     )  # fmt: skip
     return np.asarray(out, dtype=np.float64)

@@ -75,7 +75,11 @@ class SimulatedLog:
     - ``scan_t_ns`` int64 (S,), ``scan_odom`` float64 (S, 3): scan times and the odometry pose
       at each; ``ranges_m`` float32 (S, B); ``truth_pose`` float64 (S, 3): the true robot pose
       in the map frame at each scan (one per scan).
-    - ``laser_offset`` (3,): the laser pose in the robot frame (x_m, y_m, theta_rad).
+    - ``laser_offset`` (3,): the planar laser mount in the robot frame (x_m, y_m, theta_rad);
+      ``upside_down``: the laser is rolled by pi, its beam k at -angle_k in that frame.
+    - ``angle_min_rad`` / ``angle_increment_rad`` / ``range_min_m`` / ``range_max_m``: the
+      scan geometry in the laser's own frame; ``ranges_m`` at range_max are no-returns, NaN
+      invalid.
     - ``odom_origin_in_map`` (3,): the odometry frame's origin as a map pose at t = 0 (before
       any drift): map_pose = odom_origin_in_map (+) odom_pose for noise-free odometry.
     - ``scale_error``, ``rot_scale_error``, ``heading_bias_rad_per_m``: the drift drawn.
@@ -102,6 +106,8 @@ class SimulatedLog:
     kidnap_jump_m: float
     routes: tuple[Route, ...]
     n_people: int
+    upside_down: bool = False
+    range_min_m: float = 0.0
 
     @property
     def n_scans(self) -> int:
@@ -145,7 +151,7 @@ def simulate(
 
     start_xy = cell_xy(int(rng.integers(0, cells.shape[0])))
     start_pose = np.array([start_xy[0], start_xy[1], rng.uniform(-math.pi, math.pi)])
-    start_pause = float(rng.uniform(0.0, dp.start_pause_max_s))
+    start_pause = float(rng.uniform(dp.start_pause_min_s, dp.start_pause_max_s))
     k_kid = n_steps if params.kidnap_at_s is None else int(round(params.kidnap_at_s / dp.dt_s))
     k_kid = min(max(k_kid, 1), n_steps)
     need_a = dp.speed_max_mps * k_kid * dp.dt_s * 1.05 + 5.0
@@ -192,7 +198,7 @@ def simulate(
     first_scan = int(rng.integers(1, max(2, int(round(lp.period_max_s / dp.dt_s)))))
     scan_steps = _record_steps(n_steps, lp.period_min_s, lp.period_max_s, dp.dt_s, first_scan, rng)
     truth_scan = truth[scan_steps]
-    offset = np.array([lp.offset_x_m, 0.0, 0.0])
+    offset = lp.mount_offset
     laser_map = compose(truth_scan, offset)
     ranges = true_ranges_m(grid, laser_map, lp)
     n_people = 0
@@ -205,7 +211,7 @@ def simulate(
         if n_people:
             ranges = occlude_with_discs(
                 np.ascontiguousarray(ranges), np.ascontiguousarray(laser_map),
-                lp.beam_angles_rad(), centres, radii,
+                lp.mount_beam_angles_rad(), centres, radii,
             )  # fmt: skip
     noisy = beam_noise(ranges, lp, rng)
     return SimulatedLog(
@@ -227,4 +233,6 @@ def simulate(
         kidnap_jump_m=jump,
         routes=tuple(routes),
         n_people=n_people,
+        upside_down=lp.upside_down,
+        range_min_m=lp.range_min_m,
     )

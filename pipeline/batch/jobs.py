@@ -7,7 +7,7 @@ import tempfile
 import time
 import traceback
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -16,6 +16,7 @@ from mcl.config import FilterConfig
 from mcl.types import F64, I64
 from pipeline.batch.cluster import available_cores, host_of
 from pipeline.batch.layout import NAME_OK, RECORDING, TRAJECTORY
+from pipeline.inputs import Topics
 from pipeline.run import DEFAULT_MAX_RECORDED_PARTICLES
 
 __all__ = [
@@ -59,6 +60,7 @@ class Job:
     log_name: str
     seed: int
     map_path: str | None = None
+    topics: Topics = field(default_factory=Topics)
     scans: tuple[int, int | None] | None = None
     record: bool = False
     max_recorded_particles: int = DEFAULT_MAX_RECORDED_PARTICLES
@@ -129,6 +131,7 @@ def run_job(job: Job) -> JobOutput:
             options = RunOptions(
                 input=job.log,
                 map_path=Path(job.map_path) if job.map_path is not None else None,
+                topics=job.topics,
                 output=rec_path,
                 record=job.record,
                 config=job.config,
@@ -188,8 +191,8 @@ def log_name_of(spec: str) -> str:
     from pipeline.inputs import input_stem
 
     path = Path(spec)
-    if path.is_file():
-        return input_stem(path)
+    if path.exists():
+        return NAME_OK.sub("_", input_stem(path)) or "log"
     key = spec.removesuffix(".gz").removesuffix(".log")
     if key in bundled_log_names():
         return key
@@ -197,9 +200,10 @@ def log_name_of(spec: str) -> str:
 
 
 def _log_spec(spec: str) -> str:
-    """Return an existing log path made absolute (workers run elsewhere), else ``spec``."""
+    """Return an existing log path (a file or a bag folder) made absolute (workers run
+    elsewhere), else ``spec``."""
     path = Path(spec)
-    return str(path.resolve()) if path.is_file() else spec
+    return str(path.resolve()) if path.exists() else spec
 
 
 def load_config_specs(
@@ -238,6 +242,7 @@ def plan_jobs(
     configs: Sequence[ConfigSpec],
     *,
     map_path: Path | None = None,
+    topics: Topics | None = None,
     scans: tuple[int, int | None] | None = None,
     record: bool = False,
     max_recorded_particles: int = DEFAULT_MAX_RECORDED_PARTICLES,
@@ -258,6 +263,7 @@ def plan_jobs(
             log_name=name,
             seed=int(seed),
             map_path=mp,
+            topics=topics if topics is not None else Topics(),
             scans=scans,
             record=record,
             max_recorded_particles=max_recorded_particles,

@@ -28,6 +28,7 @@ from pipeline.batch.store import (
     store_output,
     write_batch_json,
 )
+from pipeline.inputs import Topics
 from pipeline.progress import BatchProgress
 from pipeline.run import DEFAULT_MAX_RECORDED_PARTICLES
 
@@ -52,6 +53,7 @@ class BatchOptions:
     scheduler: str | None = None
     workers: int | None = None
     map_path: Path | None = None
+    topics: Topics = field(default_factory=Topics)
     scans: tuple[int, int | None] | None = None
     particles: int | None = None
     retry_failed: bool = False
@@ -99,7 +101,8 @@ def run_batch(options: BatchOptions, progress: BatchProgress | None = None) -> B
         raise InputError("--seeds", "no seeds to run")
     configs = load_config_specs(options.configs, options.particles)
     jobs = plan_jobs(
-        options.logs, options.seeds, configs, map_path=options.map_path, scans=options.scans,
+        options.logs, options.seeds, configs, map_path=options.map_path, topics=options.topics,
+        scans=options.scans,
         record=options.record, max_recorded_particles=options.max_recorded_particles,
     )  # fmt: skip
     out_dir = options.output

@@ -22,6 +22,7 @@ from pipeline.calibrate.readings import (
     match_trajectory,
 )
 from pipeline.calibrate.report import DEFAULT_Z_STARS_M, config_text, outcome_view
+from pipeline.inputs import Topics
 from pipeline.progress import Progress
 from pipeline.run import DEFAULT_LOG, RunOutcome
 
@@ -66,8 +67,7 @@ class CalibrateOptions:
     recording: Path | None = None
     z_stars_m: tuple[float, ...] = DEFAULT_Z_STARS_M
     cache_dir: Path | None = None
-    scan_topic: str = "/scan"
-    odom_topic: str = "/odom"
+    topics: Topics = field(default_factory=Topics)
 
 
 @dataclass
@@ -105,8 +105,8 @@ def _trajectory_from_runs(
         seed = options.seed + k
         outcome = run_mcl(
             RunOptions(
-                input=options.input, map_path=options.map_path, scan_topic=options.scan_topic,
-                odom_topic=options.odom_topic, record=False, config=base,
+                input=options.input, map_path=options.map_path, topics=options.topics,
+                record=False, config=base,
                 particles=options.particles, seed=seed, scans=options.scans,
                 cache_dir=options.cache_dir,
             ),
@@ -181,10 +181,7 @@ def calibrate(options: CalibrateOptions, progress: Progress | None = None) -> Ca
         name, source = run_input.name, run_input.source
     else:
         with tempfile.TemporaryDirectory(prefix="mcl-calibrate-") as tmp:
-            loaded = load_input(
-                options.input, options.map_path, Path(tmp), options.scan_topic,
-                options.odom_topic,
-            )  # fmt: skip
+            loaded = load_input(options.input, options.map_path, Path(tmp), options.topics)
         scans = loaded.scans
         if options.scans is not None:
             a, b = options.scans

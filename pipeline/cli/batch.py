@@ -7,7 +7,14 @@ from typing import Annotated
 
 import typer
 
-from pipeline.cli.common import ProgressOption, guard
+from pipeline.cli.common import (
+    BaseFrameOption,
+    OdomFrameOption,
+    OdomTopicOption,
+    ProgressOption,
+    ScanTopicOption,
+    guard,
+)
 from pipeline.cli.defaults import FieldDefault, field_value
 
 _BATCH = "pipeline.batch.runner:BatchOptions"
@@ -34,7 +41,7 @@ def batch(
     logs: Annotated[
         list[str] | None,
         typer.Argument(
-            help="Bundled log names, course logs or ROS 2 MCAPs (default: robotdata1..5). "
+            help="Bundled log names, course logs or ROS bags (default: robotdata1..5). "
             "Paths must be readable on the workers.",
             show_default=False,
         ),
@@ -96,6 +103,10 @@ def batch(
     retry_failed: Annotated[
         bool, typer.Option("--retry-failed", help="Run failed runs again (default: skip).")
     ] = False,
+    scan_topic: ScanTopicOption = None,
+    odom_topic: OdomTopicOption = None,
+    odom_frame: OdomFrameOption = None,
+    base_frame: BaseFrameOption = None,
     progress: ProgressOption = True,
 ) -> None:
     """Run every log x seed x config on Dask; store each run; write the summary.
@@ -108,6 +119,7 @@ def batch(
         from pipeline.batch.jobs import DEFAULT_LOGS
         from pipeline.batch.runner import BatchOptions, run_batch
         from pipeline.cli.parsing import parse_scan_range, parse_seeds
+        from pipeline.inputs import Topics
         from pipeline.progress import batch_progress
 
         options = BatchOptions(
@@ -120,6 +132,7 @@ def batch(
             scheduler=scheduler,
             workers=workers,
             map_path=map_path,
+            topics=Topics(scan_topic, odom_topic, odom_frame, base_frame),
             scans=parse_scan_range(scans) if scans is not None else None,
             particles=particles,
             retry_failed=retry_failed,

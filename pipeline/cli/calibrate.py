@@ -7,7 +7,14 @@ from typing import Annotated
 
 import typer
 
-from pipeline.cli.common import ProgressOption, guard
+from pipeline.cli.common import (
+    BaseFrameOption,
+    OdomFrameOption,
+    OdomTopicOption,
+    ProgressOption,
+    ScanTopicOption,
+    guard,
+)
 from pipeline.cli.defaults import FieldDefault
 
 __all__ = ["calibrate", "plot_sensor_model", "register"]
@@ -132,22 +139,10 @@ def calibrate(
             "noise (reported, not written).",
         ),
     ] = False,
-    scan_topic: Annotated[
-        str,
-        typer.Option(
-            "--scan-topic",
-            help="LaserScan topic of an input MCAP.",
-            default_factory=FieldDefault(f"{_CAL}.scan_topic"),
-        ),
-    ],
-    odom_topic: Annotated[
-        str,
-        typer.Option(
-            "--odom-topic",
-            help="Odometry topic of an input MCAP.",
-            default_factory=FieldDefault(f"{_CAL}.odom_topic"),
-        ),
-    ],
+    scan_topic: ScanTopicOption = None,
+    odom_topic: OdomTopicOption = None,
+    odom_frame: OdomFrameOption = None,
+    base_frame: BaseFrameOption = None,
     progress: ProgressOption = True,
 ) -> None:
     """Learn the beam model (EM, Thrun Table 6.2) and odometry alphas; write a config.
@@ -160,6 +155,7 @@ def calibrate(
         from pipeline.calibrate.command import calibrate as run_calibration
         from pipeline.calibrate.report import DEFAULT_Z_STARS_M, summary_text
         from pipeline.cli.parsing import parse_scan_range
+        from pipeline.inputs import Topics
         from pipeline.progress import console_progress
 
         options = CalibrateOptions(
@@ -170,7 +166,7 @@ def calibrate(
             motion_floor=motion_floor, apply_motion=apply_motion, plots_dir=plots,
             recording=recording,
             z_stars_m=tuple(z_star) if z_star else DEFAULT_Z_STARS_M,
-            scan_topic=scan_topic, odom_topic=odom_topic,
+            topics=Topics(scan_topic, odom_topic, odom_frame, base_frame),
         )  # fmt: skip
         with console_progress(progress) as bar:
             outcome = run_calibration(options, bar)

@@ -28,8 +28,12 @@ __all__ = [
     "EXIT_INTERRUPTED",
     "EXIT_NOT_LOCALIZED",
     "EXIT_USAGE",
+    "BaseFrameOption",
     "Interrupted",
+    "OdomFrameOption",
+    "OdomTopicOption",
     "ProgressOption",
+    "ScanTopicOption",
     "fail",
     "guard",
     "interrupts_raised",
@@ -150,3 +154,32 @@ def guard(fn: Callable[[], T]) -> T:
         message = " ".join(str(exc).split())[:200]
         where = _write_traceback(exc)
         fail(f"internal error: {type(exc).__name__}: {message} (full traceback in {where})")
+
+
+ScanTopicOption = Annotated[
+    str | None,
+    typer.Option(
+        "--scan-topic", help="LaserScan topic of a bag (default: its one LaserScan topic)."
+    ),
+]
+OdomTopicOption = Annotated[
+    str | None,
+    typer.Option(
+        "--odom-topic",
+        help="nav_msgs/Odometry topic of a bag (default: its one Odometry topic, else /tf).",
+    ),
+]
+OdomFrameOption = Annotated[
+    str | None,
+    typer.Option(
+        "--odom-frame",
+        help="Odometry frame for odometry from /tf (default: the Odometry messages' or odom).",
+    ),
+]
+BaseFrameOption = Annotated[
+    str | None,
+    typer.Option(
+        "--base-frame",
+        help="Robot frame for odometry from /tf (default: base_footprint, else base_link).",
+    ),
+]

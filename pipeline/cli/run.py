@@ -7,7 +7,16 @@ from typing import Annotated
 
 import typer
 
-from pipeline.cli.common import EXIT_NOT_LOCALIZED, ProgressOption, fail, guard
+from pipeline.cli.common import (
+    EXIT_NOT_LOCALIZED,
+    BaseFrameOption,
+    OdomFrameOption,
+    OdomTopicOption,
+    ProgressOption,
+    ScanTopicOption,
+    fail,
+    guard,
+)
 from pipeline.cli.defaults import FieldDefault
 
 __all__ = ["convert", "register", "run"]
@@ -17,27 +26,56 @@ _RUN = "pipeline.run:RunOptions"
 
 def convert(
     log: Annotated[
-        str, typer.Argument(help="Course log file (.log or .log.gz) or bundled log name.")
+        str,
+        typer.Argument(
+            help="Course log (.log or .log.gz), bundled log name, or ROS bag (rosbag2 folder, "
+            ".db3, .mcap, ROS 1 .bag)."
+        ),
     ],
     map_path: Annotated[
         Path | None,
         typer.Option(
-            "--map", help="Map: bee-map .dat[.gz] or ROS map.yaml (default: bundled Wean)."
+            "--map",
+            help="Map: bee-map .dat[.gz] or ROS map.yaml (default: a bag's /map, or the "
+            "bundled Wean map for course logs).",
         ),
     ] = None,
     output: Annotated[
         Path | None, typer.Option("-o", "--output", help="Output .mcap (default: runs/<log>.mcap).")
     ] = None,
     skip_bad_lines: Annotated[
-        bool, typer.Option("--skip-bad-lines", help="Skip malformed lines and count them.")
+        bool,
+        typer.Option("--skip-bad-lines", help="Course logs: skip malformed lines and count them."),
     ] = False,
+    scan_topic: ScanTopicOption = None,
+    odom_topic: OdomTopicOption = None,
+    odom_frame: OdomFrameOption = None,
+    base_frame: BaseFrameOption = None,
 ) -> None:
-    """Convert a course log and its map to a ROS 2 MCAP (LaserScan, Odometry, TF, OccupancyGrid)."""
+    """Convert a course log or a ROS bag, and its map, to the filter's ROS 2 MCAP.
+
+    The MCAP holds LaserScan, Odometry, TF and OccupancyGrid messages. Exit status: 0 done,
+    1 bad input.
+    """
 
     def go() -> None:
-        from converters.convert import convert_log
-        from pipeline.inputs import default_output, resolve_log_and_map
+        from converters.bag_reader import BagOptions
+        from converters.convert import convert_bag, convert_log
+        from pipeline.inputs import default_output, input_kind, resolve_log_and_map
 
+        path = Path(log)
+        if path.exists() and input_kind(path) != "course_log":
+            if map_path is not None and not map_path.is_file():
+                from converters.errors import InputError
+
+                raise InputError(map_path, "no such map file")
+            out = output if output is not None else default_output(path, ".mcap")
+            topics = BagOptions(
+                scan_topic=scan_topic, odom_topic=odom_topic, odom_frame=odom_frame,
+                base_frame=base_frame,
+            )  # fmt: skip
+            typer.echo(convert_bag(path, map_path, out, topics).summary())
+            return
         log_path, map_file = resolve_log_and_map(log, map_path)
         out = output if output is not None else default_output(log_path, ".mcap")
         report = convert_log(log_path, map_file, out, skip_bad_lines=skip_bad_lines)
@@ -140,22 +178,10 @@ def run(
         str | None,
         typer.Option("--scans", metavar="START:STOP", help="Run on a slice of the scans only."),
     ] = None,
-    scan_topic: Annotated[
-        str,
-        typer.Option(
-            "--scan-topic",
-            help="LaserScan topic of an input MCAP.",
-            default_factory=FieldDefault(f"{_RUN}.scan_topic"),
-        ),
-    ],
-    odom_topic: Annotated[
-        str,
-        typer.Option(
-            "--odom-topic",
-            help="Odometry topic of an input MCAP.",
-            default_factory=FieldDefault(f"{_RUN}.odom_topic"),
-        ),
-    ],
+    scan_topic: ScanTopicOption = None,
+    odom_topic: OdomTopicOption = None,
+    odom_frame: OdomFrameOption = None,
+    base_frame: BaseFrameOption = None,
     estimate: Annotated[
         str,
         typer.Option(
@@ -211,8 +237,10 @@ def run(
                     "--mcap-out": mcap_out is not None, "--scans": scans is not None,
                     "--expected-ranges": expected_ranges, "--spawn/--connect": live is not None,
                     "--estimate": estimate != FieldDefault(f"{_RUN}.estimate")(),
-                    "--scan-topic": scan_topic != FieldDefault(f"{_RUN}.scan_topic")(),
-                    "--odom-topic": odom_topic != FieldDefault(f"{_RUN}.odom_topic")(),
+                    "--scan-topic": scan_topic is not None,
+                    "--odom-topic": odom_topic is not None,
+                    "--odom-frame": odom_frame is not None,
+                    "--base-frame": base_frame is not None,
                 }
             )  # fmt: skip
             return _run_landmarks(
@@ -221,14 +249,14 @@ def run(
                 record=not no_recording, max_recorded_particles=max_recorded_particles,
                 initial_pose=pose, progress=progress,
             )  # fmt: skip
+        from pipeline.inputs import Topics
         from pipeline.run import RunOptions
         from pipeline.run import run as run_mcl
 
         options = RunOptions(
             input=log,
             map_path=map_path,
-            scan_topic=scan_topic,
-            odom_topic=odom_topic,
+            topics=Topics(scan_topic, odom_topic, odom_frame, base_frame),
             output=output,
             record=not no_recording,
             config_path=config,
@@ -246,6 +274,8 @@ def run(
         )
         with console_progress(progress) as report:
             outcome = run_mcl(options, report)
+        for line in outcome.summary["warnings"]:
+            typer.echo(f"warning: {line}", err=True)
         typer.echo(outcome.summary_line())
         return bool(outcome.summary["localized"])
 

@@ -9,19 +9,64 @@ from typing import Annotated
 
 import typer
 
-from pipeline.cli.common import ProgressOption, guard
+from pipeline.cli.common import (
+    BaseFrameOption,
+    OdomFrameOption,
+    OdomTopicOption,
+    ProgressOption,
+    ScanTopicOption,
+    guard,
+)
 from pipeline.cli.defaults import FieldDefault
 
 __all__ = ["evaluate_cmd", "kidnap_cmd", "register", "simulate_cmd"]
 
 _SIM = "mcl.sim.simulate:SimulationParams"
+_BAG = "pipeline.simulate:simulate_bag"
+# The names of mcl.sim.profiles.PROFILES (a test keeps them equal; importing it here would
+# import numpy).
+_PROFILE_NAMES = "turtlebot4, lidar270, flipped180"
+# Options of the course-log simulation that a profile sets itself.
+_COURSE_ONLY = (
+    "kidnap_at", "dynamic_obstacles", "noise_sigma_m", "short_prob", "max_prob", "rand_prob",
+    "people_per_100m", "odometry_noise", "clearance_m",
+)  # fmt: skip
 _EVALUATE = "pipeline.evaluate:evaluate_truth"
 
 
+def _given(ctx: typer.Context, name: str) -> bool:
+    """Return whether option ``name`` was given (on the command line or the environment)."""
+    source = ctx.get_parameter_source(name)
+    return source is not None and source.name not in ("DEFAULT", "DEFAULT_MAP")
+
+
 def simulate_cmd(
+    ctx: typer.Context,
     *,
     output: Annotated[
-        Path, typer.Option("-o", "--output", help="Course log to write (.log, or .log.gz).")
+        Path,
+        typer.Option(
+            "-o",
+            "--output",
+            help="Course log to write (.log, or .log.gz); with --profile the rosbag2 folder "
+            "OUT, beside it OUT.yaml + OUT.pgm (map) and OUT.tum (truth).",
+        ),
+    ],
+    profile: Annotated[
+        str | None,
+        typer.Option(
+            "--profile",
+            metavar="NAME",
+            help=f"Simulate a robot profile and write a ROS 2 bag: {_PROFILE_NAMES}.",
+        ),
+    ] = None,
+    storage: Annotated[
+        str,
+        typer.Option(
+            "--storage",
+            help="With --profile: the bag's storage, sqlite3 or mcap.",
+            default_factory=FieldDefault(f"{_BAG}(storage)"),
+        ),
     ],
     map_path: Annotated[
         Path | None,
@@ -33,12 +78,14 @@ def simulate_cmd(
         typer.Option("--truth", help="Ground truth TUM (default: <output stem>.tum)."),
     ] = None,
     duration: Annotated[
-        float,
+        float | None,
         typer.Option(
             "--duration",
             help="Log length (s).",
             min=1.0,
-            default_factory=FieldDefault(f"{_SIM}.duration_s"),
+            default_factory=FieldDefault(
+                f"{_SIM}.duration_s", use=False, note="the profile's, else "
+            ),
         ),
     ],
     kidnap_at: Annotated[
@@ -110,11 +157,22 @@ def simulate_cmd(
 
     The robot drives planned routes through free space (0.2-0.5 m/s) with drifting
     odometry in an offset odometry frame and beam-model laser noise; the truth TUM holds
-    one map-frame pose per scan, in the frame of `mcl run --trajectory`.
+    one map-frame pose per scan, in the frame of `mcl run --trajectory`. With --profile, a
+    robot unlike Wean's (its lidar, mount, odometry topics, stationary start) drives the map
+    resampled to the profile's cell size and is written as a rosbag2 folder with a
+    map_server map and the truth: `mcl run OUT --map OUT.yaml` runs on it.
     """
 
     def go() -> None:
         from pipeline.progress import console_progress
+
+        if profile is not None:
+            bag_go()
+            return
+        if _given(ctx, "storage"):
+            from converters.errors import InputError
+
+            raise InputError("--storage", "applies only with --profile (a bag)")
         from pipeline.simulate import simulate_log, simulation_params
 
         params = simulation_params(
@@ -127,6 +185,23 @@ def simulate_cmd(
             outcome = simulate_log(
                 params, seed, output, map_path=map_path, truth=truth, progress=report
             )
+        typer.echo(outcome.line())
+
+    def bag_go() -> None:
+        from converters.errors import InputError
+        from pipeline.progress import console_progress
+        from pipeline.simulate import simulate_bag
+
+        for name in _COURSE_ONLY:
+            if _given(ctx, name):
+                flag = "--" + name.replace("_", "-")
+                raise InputError("--profile", f"{flag} does not apply: the profile sets it")
+        assert profile is not None
+        with console_progress(progress) as report:
+            outcome = simulate_bag(
+                profile, seed, output, storage=storage, duration_s=duration, map_path=map_path,
+                truth=truth, progress=report,
+            )  # fmt: skip
         typer.echo(outcome.line())
 
     guard(go)
@@ -168,7 +243,7 @@ def evaluate_cmd(
     ] = None,
     log: Annotated[
         str | None,
-        typer.Option("--log", help="Without truth: the log (name, course log or MCAP)."),
+        typer.Option("--log", help="Without truth: the log (name, course log or ROS bag)."),
     ] = None,
     map_path: Annotated[
         Path | None, typer.Option("--map", help="With --log: the map (default as mcl run).")
@@ -208,6 +283,10 @@ def evaluate_cmd(
             default_factory=FieldDefault(f"{_EVALUATE}(share)"),
         ),
     ],
+    scan_topic: ScanTopicOption = None,
+    odom_topic: OdomTopicOption = None,
+    odom_frame: OdomFrameOption = None,
+    base_frame: BaseFrameOption = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON instead.")] = False,
     require_success: Annotated[
         bool,
@@ -238,9 +317,12 @@ def evaluate_cmd(
             typer.echo(json.dumps(ev.truth_json(t)) if as_json else ev.truth_report(t))
             return t.metrics.success
         assert log is not None
+        from pipeline.inputs import Topics
+
         r = ev.evaluate_log(
-            estimate, log, map_path=map_path, config_path=config, kidnap_at_s=kidnap_at
-        )
+            estimate, log, map_path=map_path, config_path=config, kidnap_at_s=kidnap_at,
+            topics=Topics(scan_topic, odom_topic, odom_frame, base_frame),
+        )  # fmt: skip
         typer.echo(json.dumps(ev.log_json(r)) if as_json else ev.log_report(r))
         return bool(r.metrics.localized and (r.metrics.relocalized is not False))
 

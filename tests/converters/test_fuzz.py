@@ -1,21 +1,25 @@
 """Fuzz targets per reader: every mutated input gives a result or an InputError, nothing else.
 
-Course log (through the MCAP it converts to), bee map, ROS map (YAML and PGM) and MCAP. Small
+Course log (through the MCAP it converts to), bee map, ROS map (YAML and PGM), MCAP and ROS
+bags (rosbag2 SQLite and MCAP storage, ROS 1) written by rosbags' own writer. Small
 inputs and few examples keep them fast; ``benchmarks/fuzz_cli.py`` runs the long command-line
 fuzz.
 """
 
 from __future__ import annotations
 
+import functools
 import gzip
 import io
 import math
+import tempfile
 from pathlib import Path
 
 import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from converters.bag_reader import read_bag
 from converters.bee_map import read_bee_map
 from converters.bundled import bundled_log_path
 from converters.convert import convert_log, read_log_via_mcap
@@ -23,6 +27,7 @@ from converters.errors import InputError
 from converters.mcap_reader import read_mcap
 from converters.ros_map import read_ros_map, write_ros_map
 from mcl.types import OccupancyGrid
+from tests.converters import bag_factory as bf
 
 FUZZ = settings(
     max_examples=40,
@@ -157,3 +162,40 @@ def test_mcap_fuzz(tmp_path: Path, flips: list[tuple[int, int]], cut: int) -> No
     if cut % 3 == 0:
         data = data[: cut % len(data)]
     _reads_or_input_error(lambda: read_mcap(io.BytesIO(bytes(data)), require_map=True))
+
+
+@functools.cache
+def _small_bag(kind: str) -> bytes:
+    """Return the bytes of a small bag (storage file) of ``kind`` with every topic read."""
+    msgs = [bf.tf("/tf_static", 0, [("base_link", "laser", (0.2, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0))])]
+    msgs.append(bf.grid("/map", 0, np.zeros((4, 5), dtype=np.int8), 0.05, (0.0, 0.0)))
+    for k in range(6):
+        t = (k + 1) * 10**8
+        msgs.append(bf.odom("/odom", t, "odom", "base_link", 0.1 * k, 0.0, 0.05 * k))
+        msgs.append(bf.scan("/scan", t + 5 * 10**7, "laser", [1.0, float("inf"), 2.0, 0.0]))
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / ("b.bag" if kind == "rosbag1" else "b")
+        bf.write_bag(path, msgs, kind=kind)
+        return (path if kind == "rosbag1" else bf.storage_file(path)).read_bytes()
+
+
+@FUZZ
+@given(
+    kind=st.sampled_from(["sqlite3", "mcap", "rosbag1"]),
+    flips=st.lists(st.tuples(st.integers(0, 10**6), st.integers(0, 255)), max_size=8),
+    cut=st.integers(0, 10**6),
+)
+def test_bag_fuzz(tmp_path: Path, kind: str, flips: list[tuple[int, int]], cut: int) -> None:
+    data = bytearray(_small_bag(kind))
+    for pos, v in flips:
+        data[pos % len(data)] = v
+    if cut % 3 == 0:
+        data = data[: cut % len(data)]
+    path = tmp_path / {"sqlite3": "f.db3", "mcap": "f.mcap", "rosbag1": "f.bag"}[kind]
+    path.write_bytes(bytes(data))
+    try:
+        log = read_bag(path)
+    except InputError as exc:
+        assert "\n" not in str(exc) and str(exc).startswith(str(path))
+        return
+    assert len(log.scans) > 0 and log.scans.angle_increment_rad > 0

@@ -293,15 +293,15 @@ def test_generic_bag_interpolates_and_chains_static_tf() -> None:
     assert angle_diff(yaw, math.pi) < 1e-9  # shortest arc from 3.0 to -3.0 passes pi
     assert log.laser_offset_source == "tf_static"
     np.testing.assert_allclose(log.scans.laser_offset[0], [0.1, 0.2, math.pi / 2], atol=1e-12)
-    # inf, NaN and out-of-limits readings become max-range readings
-    np.testing.assert_array_equal(log.scans.ranges_m[0], [1.0, 10.0, 10.0, 10.0, 10.0])
+    # REP 117: inf and beyond range_max are no return (max range), NaN and below range_min
+    # are invalid (NaN)
+    np.testing.assert_array_equal(log.scans.ranges_m[0], [1.0, 10.0, np.nan, np.nan, 10.0])
     assert log.grid is None
 
 
-def test_generic_bag_without_tf_uses_identity() -> None:
-    log = read_mcap(io.BytesIO(_robot_bag(with_chain=False)))
-    assert log.laser_offset_source == "identity"
-    assert not log.scans.laser_offset.any()
+def test_generic_bag_without_tf_is_a_broken_chain() -> None:
+    with pytest.raises(InputError, match=r"broken TF chain: .*'base_footprint' .*'lidar'"):
+        read_mcap(io.BytesIO(_robot_bag(with_chain=False)))
 
 
 def test_interpolate_poses_clamps() -> None:
@@ -318,14 +318,18 @@ def test_missing_topic_lists_present(tmp_path: Path) -> None:
     scan = LaserRecord(5, 0.0, 0.0, 0.0, 0.25, 0.0, 0.0, np.ones(180, dtype=np.float32))
     write_mcap(buf, [scan], None, range_max_m=1.0, laser_offset=(0.25, 0.0, 0.0))
     path.write_bytes(buf.getvalue())
+    # without /odom the scan's pose comes from the odom -> base_link transform on /tf
+    log = read_mcap(path)
+    assert log.odom_source == "/tf odom -> base_link" and len(log.scans) == 1
     with pytest.raises(InputError) as info:
-        read_mcap(path)
+        read_mcap(path, odom_topic="/odom")
     assert str(info.value) == (
-        f"{path}: no messages on topic /odom (topics present: /scan, /tf, /tf_static)"
+        f"{path}: no Odometry topic /odom (Odometry topics: none; topics present: /scan, /tf, "
+        "/tf_static)"
     )
     with pytest.raises(InputError, match="no messages on topic /map"):
         read_mcap(io.BytesIO(to_mcap("robotdata4")), require_map=True)
-    with pytest.raises(InputError, match="no messages on topic /laser"):
+    with pytest.raises(InputError, match=r"no LaserScan topic /laser \(LaserScan topics: /scan"):
         read_mcap(io.BytesIO(to_mcap("robotdata4")), scan_topic="/laser")
 
 

@@ -38,7 +38,7 @@ def bag(
     for k, t in enumerate((10**9, 2 * 10**9)):
         odom = cdr.encode_odometry(t, "odom", "base_link", (odom_x + k, 0.0, 0.0))
         w.add_message(ids["/odom"], log_time=t, data=odom, publish_time=t)
-        scan = cdr.encode_laser_scan(t, "laser", angles, limits, ranges)
+        scan = cdr.encode_laser_scan(t, "base_link", angles, limits, ranges)
         w.add_message(ids["/scan"], log_time=t, data=scan, publish_time=t)
     if map_resolution is not None:
         cells = np.zeros((4, 4), dtype=np.int8)

@@ -293,3 +293,14 @@ def test_adaptive_tempering_bounds_the_ess_drop(room_pm: PreparedMap) -> None:
     )  # fmt: skip
     plain.update(Control(odom(0.0), odom(0.0)), room_scan())
     assert plain.last_health is not None and plain.last_health.ess < 0.5 * 1000
+
+
+def test_a_scan_without_valid_readings_is_no_evidence(room_pm: PreparedMap) -> None:
+    p0 = random_particles(room_pm, 300)
+    sensor = ConstSensor(-1.0)
+    pf = make_filter(room_pm, sensor, p0)
+    scan = room_scan()
+    blank = Scan(np.full_like(scan.ranges_m, np.nan), scan.offset)
+    pf.update(Control(odom(1.0), odom(1.0)), blank)
+    assert sensor.calls == 0
+    assert pf.particles.log_w.tobytes() == p0.log_w.tobytes()

@@ -153,6 +153,11 @@ def test_non_default_config_round_trips() -> None:
         ("[beam]\nz_rand = 0.0\n", "[beam] z_rand must be > 0"),
         ("[filter]\nn_particles = 0\n", "[filter] n_particles must be >= 1"),
         ("filter = 3\n", "expected a table [filter]"),
+        ("[beam]\nbeam_step = 2\n", "[beam] beam_step was replaced by n_beams_used"),
+        ("[likelihood_field]\nbeam_step = 1\n", "beam_step was replaced by n_beams_used"),
+        ("[smoothing]\nbeam_step = 2\n", "[smoothing] beam_step was replaced by n_beams_used"),
+        ("[filter]\nbeam_step = 2\n", "[filter] unknown key 'beam_step'"),
+        ("[beam]\nn_beams_used = -1\n", "[beam] n_beams_used >= 0"),
         ("[filter\n", "not valid TOML"),
     ],
 )

@@ -21,7 +21,7 @@ def small_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def test_mcap_without_map_needs_map_option(small_log: Path, tmp_path: Path) -> None:
     mcap = tmp_path / "nomap.mcap"
     convert_log(small_log, None, mcap)
-    with pytest.raises(InputError, match="no /map; give one with --map"):
+    with pytest.raises(InputError, match="no /map topic; give the map with --map"):
         load_input(str(mcap), None, tmp_path)
     loaded = load_input(str(mcap), bundled_map_path(), tmp_path)
     assert loaded.grid.shape == (800, 800)

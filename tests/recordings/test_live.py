@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from converters.bundled import bundled_map_path
 from converters.convert import convert_log
 from converters.mcap_reader import read_mcap
@@ -56,3 +58,20 @@ def test_live_stream_sends_each_step_then_the_offline_results(tmp_path: Path) ->
     assert all({"Map", "Run", "Moments", health} <= set(found) for found in both)
     has_live = sorted(any("/live/" in c for c in found[health][2]) for found in both)
     assert has_live == [False, True]
+
+
+def test_live_rays_skip_invalid_readings(tmp_path: Path) -> None:
+    from types import SimpleNamespace
+
+    from tests.recordings.test_recording import wall_scans
+
+    scans, pose, grid, _ = wall_scans()
+    out = tmp_path / "live.rrd"
+    live = LiveStream(str(out), grid, scans, "wall")
+    for i in range(2):
+        live.step(i, SimpleNamespace(pose=pose[i]), None, None)  # type: ignore[arg-type]
+    live._send()
+    live.close()
+    rays = temporal_column(chunks_by_entity(out)["/world/scan/rays"], "LineStrips2D:strips")
+    assert [len(r) for r in rays] == [4, 4]
+    assert np.isfinite(np.array([v for row in rays for v in row], dtype=np.float64)).all()

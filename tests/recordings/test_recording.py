@@ -23,7 +23,7 @@ from mcl.run import RunResult
 from mcl.types import OccupancyGrid, ScanSequence
 from recordings import rerun_recording as rrec
 from recordings import style
-from recordings.beams import HIT, MAX, SHORT, UNEXPLAINED, classify_beams
+from recordings.beams import HIT, INVALID, MAX, SHORT, UNEXPLAINED, classify_beams
 from recordings.particles import ParticleHistory, particle_mass, thinning_indices
 from tests.recordings._data import fast_config, small_course_log
 
@@ -224,7 +224,55 @@ def test_classes_on_a_wall() -> None:
     beams = classify_beams(scans, pose, grid, agreement, 1.0, 0.35)
     assert beams.classes[0].tolist() == [HIT, SHORT, MAX, UNEXPLAINED]
     assert beams.expected_m[0, 0] == pytest.approx(2.45, abs=1e-5)
-    assert beams.counts() == {"hit": 1, "short": 1, "max": 1, "unexplained": 1}
+    assert beams.counts() == {"hit": 1, "short": 1, "max": 1, "unexplained": 1, "invalid": 0}
+
+
+def wall_scans() -> tuple[ScanSequence, np.ndarray, OccupancyGrid, AgreementMap]:
+    """Return two scans of six beams with NaN (invalid) readings, a pose per scan and the wall
+    map of test_classes_on_a_wall."""
+    occ = np.zeros((60, 10))
+    occ[30, :] = 1.0
+    grid = OccupancyGrid(occ, np.zeros_like(occ, dtype=bool), 0.1)
+    dist = np.abs(np.arange(60)[:, None] - 30.0).repeat(10, axis=1) * 0.1
+    agreement = AgreementMap(dist, (occ >= 0.35).astype(np.uint8), 0.1, 0.0, 0.0)
+    nan = np.nan
+    ranges = np.array(
+        [[2.45, nan, 1.0, 8.0, 4.0, nan], [nan, nan, 2.45, 2.45, 8.0, 1.0]], dtype=np.float32
+    )
+    scans = ScanSequence(
+        t_ns=np.array([0, 100_000_000]), odom=np.zeros((2, 3)), laser_offset=np.zeros((2, 3)),
+        ranges_m=ranges, angle_min_rad=0.0, angle_increment_rad=0.0, range_max_m=8.0,
+    )  # fmt: skip
+    return scans, np.array([[0.55, 0.55, 0.0], [0.55, 0.45, 0.0]]), grid, agreement
+
+
+def test_invalid_readings_are_counted_not_drawn(tmp_path: Path) -> None:
+    import rerun as rr
+
+    scans, pose, grid, agreement = wall_scans()
+    beams = classify_beams(scans, pose, grid, agreement, 0.2, 0.35)
+    assert beams.classes.tolist() == [
+        [HIT, INVALID, SHORT, MAX, UNEXPLAINED, INVALID],
+        [INVALID, INVALID, HIT, HIT, MAX, SHORT],
+    ]
+    assert beams.counts()["invalid"] == 4
+    np.testing.assert_array_equal(beams.hit_share(), [1 / 3, 2 / 3])  # valid non-max beams only
+    path = tmp_path / "scan.rrd"
+    rec = rr.RecordingStream(rrec.APPLICATION_ID, recording_id="scan-test")
+    rec.save(str(path))
+    rrec._log_scan(rec, beams, rrec.time_columns(scans.t_ns, np.arange(2)), True)
+    rec.flush()
+    rec.disconnect()
+    chunks = chunks_by_entity(path)
+    rays = temporal_column(chunks["/world/scan/rays"], "LineStrips2D:strips")
+    ids = temporal_column(chunks["/world/scan/rays"], "LineStrips2D:class_ids")
+    ends = temporal_column(chunks["/world/scan/end_points"], "Points2D:positions")
+    expected = temporal_column(chunks["/world/scan/expected"], "Points2D:positions")
+    assert [len(r) for r in rays] == [4, 4] and [len(e) for e in expected] == [4, 4]
+    assert [len(e) for e in ends] == [3, 3]  # no max reading has an end point either
+    assert all(INVALID not in row for row in ids)
+    for logged in (rays, ends, expected):
+        assert np.isfinite(np.array([v for row in logged for v in row], dtype=np.float64)).all()
 
 
 def test_rays_start_at_the_laser_and_max_readings_are_clipped(run: Run) -> None:

@@ -117,3 +117,30 @@ def test_bad_inputs() -> None:
         fit_beam_model(np.zeros(0), np.zeros(0), Z_MAX_M)
     with pytest.raises(ValueError, match=">= 0"):
         fit_beam_model(np.array([-1.0]), np.array([1.0]), Z_MAX_M)
+
+
+def test_invalid_readings_are_skipped(mixture: tuple[np.ndarray, np.ndarray]) -> None:
+    """NaN readings: the fit, log-likelihood and responsibilities of the data without them."""
+    z, zs = mixture[0][:5000], mixture[1][:5000]
+    bad = np.zeros(z.shape[0], dtype=bool)
+    bad[::13] = True
+    bad[100:160] = True
+    z_nan = z.copy()
+    z_nan[bad] = np.nan
+    zs_nan = zs.copy()
+    zs_nan[bad[::-1] & bad] = np.nan  # an invalid reading's expected range is not looked at
+    got = fit_beam_model(z_nan, zs_nan, Z_MAX_M, max_iterations=20)
+    want = fit_beam_model(z[~bad], zs[~bad], Z_MAX_M, max_iterations=20)
+    assert got.params == want.params and got.n_measurements == int((~bad).sum())
+    np.testing.assert_array_equal(got.log_likelihood, want.log_likelihood)
+    assert got.n_max_readings == want.n_max_readings
+    ll = beam_log_likelihood(z_nan, zs_nan, TRUE, Z_MAX_M)
+    assert ll == beam_log_likelihood(z[~bad], zs[~bad], TRUE, Z_MAX_M)
+    e = beam_responsibilities(z_nan, zs_nan, TRUE, Z_MAX_M)
+    assert e.shape == (z.shape[0], 4) and np.isfinite(e).all()
+    np.testing.assert_array_equal(e[bad], 0.0)
+    np.testing.assert_array_equal(e[~bad], beam_responsibilities(z[~bad], zs[~bad], TRUE, Z_MAX_M))
+    with pytest.raises(ValueError, match="no measurements"):
+        fit_beam_model(np.full(4, np.nan), np.ones(4), Z_MAX_M)
+    with pytest.raises(ValueError, match="finite"):
+        fit_beam_model(np.array([1.0, np.inf]), np.ones(2), Z_MAX_M)

@@ -18,3 +18,19 @@ def test_model_slice_integrates_to_one() -> None:
     assert sl.n_readings == int(np.sum(np.abs(zs - 4.0) <= sl.half_width_m))
     edges = np.linspace(0.0, Z_MAX_M, 81)
     assert sl.histogram(edges).sum() * 0.1 + sl.max_fraction == pytest.approx(1.0)
+
+
+def test_invalid_readings_are_not_in_a_slice() -> None:
+    grid = np.arange(0.0, Z_MAX_M, 0.01) + 0.005
+    z, zs = draw(TRUE, 5000, seed=3)
+    z_nan = z.copy()
+    z_nan[::4] = np.nan
+    keep = ~np.isnan(z_nan)
+    got = model_slice(TRUE, Z_MAX_M, 4.0, grid, z_nan, zs)
+    want = model_slice(TRUE, Z_MAX_M, 4.0, grid, z[keep], zs[keep])
+    assert got.n_readings == want.n_readings > 0 and np.isfinite(got.readings_m).all()
+    np.testing.assert_array_equal(got.readings_m, want.readings_m)
+    np.testing.assert_array_equal(got.total, want.total)
+    assert got.max_fraction == want.max_fraction
+    edges = np.linspace(0.0, Z_MAX_M, 81)
+    np.testing.assert_array_equal(got.histogram(edges), want.histogram(edges))

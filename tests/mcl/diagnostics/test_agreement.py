@@ -45,3 +45,24 @@ def test_a_scan_of_max_range_readings_has_no_agreement() -> None:
     )
     scan = Scan(np.full(ROOM_GEOMETRY.n_beams, ROOM_GEOMETRY.range_max_m), ROOM_LASER_OFFSET)
     assert math.isnan(agree(ROOM_TRUE_POSE, scan))
+
+
+def test_invalid_beams_count_as_removed() -> None:
+    """NaN beams: the agreement of the scan with those beams removed, exactly."""
+    pm = prepare_map(room_grid(), FilterConfig())
+    angles = ROOM_GEOMETRY.beam_angles_rad()
+    rmax = ROOM_GEOMETRY.range_max_m
+    scan = exact_scan()
+    off = ROOM_TRUE_POSE + np.array([0.3, -0.2, math.radians(8.0)])  # some beams agree
+    bad = np.r_[0:20, 77, 100:140]
+    keep = np.setdiff1d(np.arange(ROOM_GEOMETRY.n_beams), bad)
+    r = scan.ranges_m.copy()
+    r[bad] = np.nan
+    for pose in (ROOM_TRUE_POSE, off):
+        got = ScanAgreement(pm.agreement, angles, rmax, 0.2)(pose, Scan(r, scan.offset))
+        want = ScanAgreement(pm.agreement, angles[keep], rmax, 0.2)(
+            pose, Scan(scan.ranges_m[keep].copy(), scan.offset)
+        )
+        assert got == want and 0.0 < got <= 1.0
+    all_nan = Scan(np.full(ROOM_GEOMETRY.n_beams, np.nan), scan.offset)
+    assert math.isnan(ScanAgreement(pm.agreement, angles, rmax, 0.2)(ROOM_TRUE_POSE, all_nan))

@@ -96,7 +96,7 @@ def test_path_scorer_is_a_sharp_untempered_end_point_model_or_the_filters() -> N
 @pytest.mark.parametrize(
     "kwargs",
     [{"candidates": 0}, {"score": "agreement"}, {"sigma_hit_m": 0.0}, {"z_rand": 1.0},
-     {"beam_step": 0}],
+     {"n_beams_used": -1}],
 )  # fmt: skip
 def test_invalid_smoothing_settings_are_rejected(kwargs: dict[str, Any]) -> None:
     with pytest.raises(ValueError):

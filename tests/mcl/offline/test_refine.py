@@ -118,6 +118,43 @@ def test_the_odometry_prior_holds_a_path_without_beams() -> None:
     assert energy[0] == pytest.approx(0.0, abs=1e-9)
 
 
+def test_invalid_beams_count_as_removed() -> None:
+    """NaN readings add nothing to the energy or the steps: as the beams removed, exactly."""
+    truth, kw = case()
+    start = np.stack([perturbed(truth, 4), perturbed(truth, 5)])
+    bad = np.r_[0:6, 31, 90:120]  # the same beams of every scan
+    keep = np.setdiff1d(np.arange(ROOM_GEOMETRY.n_beams), bad)
+    removed = dict(
+        kw, ranges_m=kw["ranges_m"][:, keep], beam_angles_rad=kw["beam_angles_rad"][keep]
+    )
+    nan = dict(kw, ranges_m=kw["ranges_m"].copy())
+    nan["ranges_m"][:, bad] = np.nan
+    p = RefineParams(n_beams_used=0)  # every beam
+    for signed in (True, False):
+        got = path_energy(start, params=p, signed=signed, **nan)
+        assert np.isfinite(got).all()
+        np.testing.assert_array_equal(got, path_energy(start, params=p, signed=signed, **removed))
+    out, energy = refine_paths(start, params=p, **nan)
+    want_out, want_energy = refine_paths(start, params=p, **removed)
+    np.testing.assert_array_equal(out, want_out)
+    np.testing.assert_array_equal(energy, want_energy)
+    # NaN in some scans only: those scans score as with fewer beams, no NaN anywhere.
+    some = dict(kw, ranges_m=kw["ranges_m"].copy())
+    some["ranges_m"][::7, 40:80] = np.nan
+    out, energy = refine_paths(start, params=RefineParams(), **some)
+    assert np.isfinite(out).all() and np.isfinite(energy).all()
+
+
+def test_the_default_beam_count_is_every_second_room_beam() -> None:
+    truth, kw = case()
+    half = dict(kw, ranges_m=kw["ranges_m"][:, ::2], beam_angles_rad=kw["beam_angles_rad"][::2])
+    start = perturbed(truth, 6)[None]
+    np.testing.assert_array_equal(
+        path_energy(start, params=RefineParams(), **kw),
+        path_energy(start, params=RefineParams(n_beams_used=0), **half),
+    )
+
+
 def test_refinement_is_bit_identical_with_one_and_two_threads() -> None:
     truth, kw = case()
     start = np.stack([perturbed(truth, 2), perturbed(truth, 3)])
@@ -145,7 +182,7 @@ def test_bad_paths_are_rejected() -> None:
 
 @pytest.mark.parametrize(
     "kwargs",
-    [{"sigma_hit_m": 0.0}, {"z_rand": 1.0}, {"beam_step": 0}, {"odom_sigma_m": 0.0},
+    [{"sigma_hit_m": 0.0}, {"z_rand": 1.0}, {"n_beams_used": -1}, {"odom_sigma_m": 0.0},
      {"odom_sigma_per_turn": -1.0}, {"iterations": -1}, {"break_m": 0.0}],
 )  # fmt: skip
 def test_invalid_refine_settings_are_rejected(kwargs: dict[str, Any]) -> None:

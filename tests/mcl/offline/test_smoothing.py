@@ -39,7 +39,7 @@ def test_refine_params_carries_the_config_fields() -> None:
 
 @pytest.mark.parametrize(
     "kwargs",
-    [{"candidates": 0}, {"beam_step": 0}, {"score": "best"}, {"refine": False},
+    [{"candidates": 0}, {"n_beams_used": -1}, {"score": "best"}, {"refine": False},
      {"sigma_hit_m": 0.0}, {"z_rand": 1.0}, {"refine_iterations": -1}],
 )  # fmt: skip
 def test_invalid_smoothing_settings_are_rejected(kwargs: dict[str, Any]) -> None:

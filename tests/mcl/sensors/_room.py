@@ -44,12 +44,12 @@ def exact_scan(grid: OccupancyGrid, pose: np.ndarray, geometry: ScanGeometry) ->
     return out[0].astype(np.float64)
 
 
-def room_sensor(room: OccupancyGrid, table: RangeTable, model: str, caster: str, beam_step: int):  # type: ignore[no-untyped-def]
+def room_sensor(room: OccupancyGrid, table: RangeTable, model: str, caster: str, n_beams_used: int):  # type: ignore[no-untyped-def]
     """Return the configured sensor model bound to the room (make_sensor, as the filter does)."""
     cfg = FilterConfig(
         sensor_model=model, ray_caster=caster,
-        beam=dataclasses.replace(BeamModelParams(), beam_step=beam_step),
-        likelihood_field=dataclasses.replace(LikelihoodFieldParams(), beam_step=beam_step),
+        beam=dataclasses.replace(BeamModelParams(), n_beams_used=n_beams_used),
+        likelihood_field=dataclasses.replace(LikelihoodFieldParams(), n_beams_used=n_beams_used),
     )  # fmt: skip
     pm = prepare_map(room, cfg, table)
     return make_sensor(pm, cfg, ROOM_GEOMETRY)
@@ -63,10 +63,10 @@ def particles_at(poses: np.ndarray) -> Particles:
 
 
 def check_true_pose_scores_best(
-    room: OccupancyGrid, room_table: RangeTable, model: str, caster: str, beam_step: int
+    room: OccupancyGrid, room_table: RangeTable, model: str, caster: str, n_beams_used: int
 ) -> None:
     """Assert the true pose outscores every displaced one clearly."""
-    sensor = room_sensor(room, room_table, model, caster, beam_step)
+    sensor = room_sensor(room, room_table, model, caster, n_beams_used)
     z = exact_scan(room, ROOM_TRUE_POSE, ROOM_GEOMETRY)
     poses = np.vstack([ROOM_TRUE_POSE, ROOM_TRUE_POSE + np.array(DISPLACEMENTS)])
     ll = sensor.log_likelihood(particles_at(poses), Scan(z, ROOM_LASER_OFFSET.copy()))
@@ -80,7 +80,7 @@ def check_off_map_and_in_wall_particles_score_the_floor(
     room: OccupancyGrid, room_table: RangeTable, model: str, caster: str
 ) -> None:
     """Assert particles off the map or inside a wall score the model's floor on every beam."""
-    sensor = room_sensor(room, room_table, model, caster, 2)
+    sensor = room_sensor(room, room_table, model, caster, 90)
     cfg = FilterConfig()
     z = exact_scan(room, ROOM_TRUE_POSE, ROOM_GEOMETRY)
     poses = np.array([[-1.0, 1.0, 0.0], [4.3, 2.7, 0.0], [0.02, 2.0, 1.0], ROOM_TRUE_POSE])
@@ -95,3 +95,44 @@ def check_off_map_and_in_wall_particles_score_the_floor(
     floor = temp * k * (math.log(zr / ROOM_RANGE_MAX_M) - 1.0)
     np.testing.assert_allclose(ll[:3], floor, rtol=1e-6)
     assert ll[3] > floor
+
+
+INVALID_BEAMS = [0, 1, 2, 7, 50, 51, 52, 119, 179]  # NaN readings: at the ends and in runs
+
+
+def check_invalid_beams_count_as_removed(
+    room: OccupancyGrid, room_table: RangeTable, model: str, caster: str
+) -> None:
+    """Assert a scan with NaN beams scores, bit for bit, as the scan with those beams removed
+    from the model's selection (on, off the map and in a wall), per valid beam as well."""
+    sensor = room_sensor(room, room_table, model, caster, 0)  # every beam
+    ref = room_sensor(room, room_table, model, caster, 0)
+    keep = np.setdiff1d(np.arange(ROOM_GEOMETRY.n_beams), INVALID_BEAMS)
+    ref.beam_idx = keep.astype(np.int64)
+    ref.beam_angles = ROOM_GEOMETRY.beam_angles_rad()[keep]
+    z = exact_scan(room, ROOM_TRUE_POSE, ROOM_GEOMETRY)
+    z_nan = z.copy()
+    z_nan[INVALID_BEAMS] = np.nan
+    poses = np.vstack(
+        [ROOM_TRUE_POSE, ROOM_TRUE_POSE + np.array(DISPLACEMENTS), [[-1.0, 1.0, 0.0]],
+         [[4.3, 2.7, 0.0]], [[0.02, 2.0, 1.0]]]
+    )  # fmt: skip
+    p = particles_at(poses)
+    off = ROOM_LASER_OFFSET.copy()
+    got = sensor.log_likelihood(p, Scan(z_nan, off))
+    want = ref.log_likelihood(p, Scan(z, off))
+    assert np.isfinite(got).all()
+    np.testing.assert_array_equal(got, want)
+    assert got[0] > got[1:].max()  # the valid beams still tell the true pose
+    assert sensor.nats_per_measurement(Scan(z_nan, off)) == ref.nats_per_measurement(Scan(z, off))
+    # At 90 of the 180 beams (the even ones), NaN odd beams change nothing at all.
+    every2 = room_sensor(room, room_table, model, caster, 90)
+    z_odd = z.copy()
+    z_odd[1::2] = np.nan
+    np.testing.assert_array_equal(
+        every2.log_likelihood(p, Scan(z_odd, off)), every2.log_likelihood(p, Scan(z, off))
+    )
+    # No valid beam: no evidence (0 nats), and no NaN anywhere.
+    none = Scan(np.full_like(z, np.nan), off)
+    np.testing.assert_array_equal(sensor.log_likelihood(p, none), np.zeros(len(p)))
+    assert sensor.nats_per_measurement(none) == 0.0

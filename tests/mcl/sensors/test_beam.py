@@ -103,8 +103,15 @@ def test_params_validation() -> None:
     with pytest.raises(ValueError):
         BeamModelParams(z_hit=-0.1)
     with pytest.raises(ValueError):
-        BeamModelParams(beam_step=0)
+        BeamModelParams(n_beams_used=-1)
     assert sum(BeamModelParams(1, 1, 1, 1).weights()) == pytest.approx(1.0)
+    assert BeamModelParams(n_beams_used=0).n_beams_used == 0  # all beams
+
+
+def test_an_invalid_reading_has_no_z_bin() -> None:
+    table = build_beam_table(BeamModelParams(), 10.0)
+    with pytest.raises(ValueError, match="NaN"):
+        table.z_bins(np.array([1.0, np.nan]))
 
 
 # Beam table -----------------------------------------------------------------------------------
@@ -250,12 +257,12 @@ def _fused_reference(  # type: ignore[no-untyped-def]
     return out
 
 
-@pytest.mark.parametrize("beam_step", [1, 3])
+@pytest.mark.parametrize("n_beams_used", [0, 60])
 def test_fused_beam_kernel_equals_its_reference(
-    room: OccupancyGrid, room_table: RangeTable, beam_step: int
+    room: OccupancyGrid, room_table: RangeTable, n_beams_used: int
 ) -> None:
     """beam_loglik_range_table (two passes, prefetch, lookups) == the plain loop, bit for bit."""
-    cfg = FilterConfig(beam=dataclasses.replace(BeamModelParams(), beam_step=beam_step))
+    cfg = FilterConfig(beam=dataclasses.replace(BeamModelParams(), n_beams_used=n_beams_used))
     pm = prepare_map(room, cfg, room_table)
     model = BeamModel(cfg.beam, ROOM_GEOMETRY, pm.admissible, range_table=room_table)
     rng = np.random.default_rng(5)
@@ -294,7 +301,7 @@ def test_fused_kernel_does_not_depend_on_the_thread_count(
     p = particles_at(np.stack([rng.uniform(0, 6, n), rng.uniform(0, 4, n),
                                rng.uniform(-4, 4, n)], 1))  # fmt: skip
     scan = Scan(exact_scan(room, ROOM_TRUE_POSE, ROOM_GEOMETRY), ROOM_LASER_OFFSET.copy())
-    beam = room_sensor(room, room_table, "beam", "table", 1)
+    beam = room_sensor(room, room_table, "beam", "table", 0)
     before = numba.get_num_threads()
     try:
         numba.set_num_threads(1)

@@ -20,6 +20,7 @@ from mcl.sensors.beam_model import Admissible, BeamModel
 from mcl.types import OccupancyGrid, Scan
 from tests.mcl.conftest import ROOM_GEOMETRY, ROOM_LASER_OFFSET, ROOM_TRUE_POSE
 from tests.mcl.sensors._room import (
+    check_invalid_beams_count_as_removed,
     check_off_map_and_in_wall_particles_score_the_floor,
     check_true_pose_scores_best,
     exact_scan,
@@ -32,12 +33,12 @@ def test_the_room_scan_is_sane(room: OccupancyGrid) -> None:
     assert z.shape == (180,) and (z > 0.05).all() and (z < math.hypot(6, 4)).all()
 
 
-@pytest.mark.parametrize("beam_step", [1, 2])
+@pytest.mark.parametrize("n_beams_used", [0, 90])
 @pytest.mark.parametrize("caster", CASTER_NAMES)
 def test_true_pose_scores_best(
-    room: OccupancyGrid, room_table: RangeTable, caster: str, beam_step: int
+    room: OccupancyGrid, room_table: RangeTable, caster: str, n_beams_used: int
 ) -> None:
-    check_true_pose_scores_best(room, room_table, "beam", caster, beam_step)
+    check_true_pose_scores_best(room, room_table, "beam", caster, n_beams_used)
 
 
 @pytest.mark.parametrize("caster", CASTER_NAMES)
@@ -127,3 +128,10 @@ def test_auto_picks_the_table_or_the_pcddt_by_budget(room: OccupancyGrid) -> Non
     with pytest.raises(ValueError, match="range table of this map would take"):
         resolve_ray_caster(room, table_small, inc)
     assert resolve_ray_caster(room, replace(cfg, ray_caster="table"), inc)[0] == "table"
+
+
+@pytest.mark.parametrize("caster", ["table", "exact"])
+def test_invalid_beams_count_as_removed(
+    room: OccupancyGrid, room_table: RangeTable, caster: str
+) -> None:
+    check_invalid_beams_count_as_removed(room, room_table, "beam", caster)

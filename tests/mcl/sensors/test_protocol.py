@@ -17,7 +17,7 @@ from tests.mcl.sensors._room import exact_scan, particles_at, room_sensor
 def test_models_implement_the_protocol(
     room: OccupancyGrid, room_table: RangeTable, model: str
 ) -> None:
-    sensor: SensorModel = room_sensor(room, room_table, model, "table", 2)
+    sensor: SensorModel = room_sensor(room, room_table, model, "table", 90)
     scan = Scan(exact_scan(room, ROOM_TRUE_POSE, ROOM_GEOMETRY), ROOM_LASER_OFFSET.copy())
     p = particles_at(np.vstack([ROOM_TRUE_POSE, ROOM_TRUE_POSE + 0.1]))
     tracked = sensor.log_likelihood(p, scan)

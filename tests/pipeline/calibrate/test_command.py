@@ -91,7 +91,8 @@ def test_calibrated_config_loads_and_holds_the_fit(outcome: command.CalibrationO
     # Everything but the learned values is the base config's.
     base = FilterConfig()
     assert cfg.kld == base.kld and cfg.n_particles == base.n_particles
-    assert (cfg.beam.tempering, cfg.beam.beam_step) == (base.beam.tempering, base.beam.beam_step)
+    same = (base.beam.tempering, base.beam.n_beams_used)
+    assert (cfg.beam.tempering, cfg.beam.n_beams_used) == same
     # The readings: every usable scan, every second beam, none lost to bad poses.
     assert cal.n_scans_used == len(outcome.scans)
     assert len(cal.readings) + cal.readings.n_dropped == len(outcome.scans) * 90

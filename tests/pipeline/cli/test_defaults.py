@@ -53,8 +53,10 @@ def test_simulate_defaults_are_the_simulators() -> None:
 
     sim = SimulationParams()
     opts = _options("simulate")
+    duration = opts["duration"].default  # the profile's length, else the simulator's
+    assert duration() is None and f"{sim.duration_s:g}" in str(duration)
     want = {
-        "duration": sim.duration_s, "noise_sigma_m": sim.laser.sigma_hit_m,
+        "noise_sigma_m": sim.laser.sigma_hit_m,
         "short_prob": sim.laser.p_short, "max_prob": sim.laser.p_max,
         "rand_prob": sim.laser.p_rand, "people_per_100m": sim.obstacles.people_per_100m,
         "clearance_m": sim.route.clearance_m,

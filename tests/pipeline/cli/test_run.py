@@ -133,8 +133,10 @@ def test_run_reads_a_bag_with_other_topic_names(
         "run", str(bag), "--config", str(fast_toml), "--particles", "100", "--scans", "5",
         "--no-recording", "--no-progress",
     ]  # fmt: skip
-    missing = runner.invoke(app, base)
-    assert missing.exit_code == 1 and "/scan" in missing.stderr, missing.output
+    found = runner.invoke(app, base)  # its one LaserScan and Odometry topics
+    assert found.exit_code == 0 and "5 scans" in found.output, found.output
+    missing = runner.invoke(app, [*base, "--scan-topic", "/scan"])
+    assert missing.exit_code == 1 and "/base_scan" in missing.stderr, missing.output
     result = runner.invoke(
         app, [*base, "--scan-topic", "/base_scan", "--odom-topic", "/wheel_odom"]
     )
