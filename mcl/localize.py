@@ -198,6 +198,6 @@ def run_filter(
         return result
     t_start = time.perf_counter()
     scorer = path_scorer(pm, config, sensor, geometry)
-    smoothed = best_smoothed_path(pf, scans, ranges, scorer, pm.agreement, result.converged_index)
+    smoothed = best_smoothed_path(pf, scans, ranges, scorer, pm.agreement)
     seconds = result.filter_seconds + time.perf_counter() - t_start  # updates and smoothing
     return replace(result, smoothed_pose=smoothed, filter_seconds=seconds)

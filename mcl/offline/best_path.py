@@ -54,16 +54,15 @@ def best_smoothed_path(
     ranges_m: F64,
     scorer: SensorModel | None = None,
     refine_map: AgreementMap | None = None,
-    converged_index: int = -1,
 ) -> F64:
     """Return float64 (S, 3): the most likely ancestral path among the final hypotheses
     (``_best_path``), its standing start holding the pose at which the robot starts to move,
-    or where the filter converges (``converged_index``) within the estimator's converged
-    spread of driving after that (mcl.offline.standing)."""
+    or where the path settles within the estimator's converged spread of driving after that
+    (mcl.offline.standing)."""
     path = _best_path(pf, scans, ranges_m, scorer, refine_map)
     odom = np.asarray(scans.odom, dtype=np.float64)
     carry_m = pf.config.estimator.converged_spread_m
-    return hold_standing_start(path, odom, pf.config.motion, converged_index, carry_m)
+    return hold_standing_start(path, odom, pf.config.motion, carry_m)
 
 
 def _best_path(

@@ -50,16 +50,16 @@ def test_a_robot_that_never_moves_keeps_its_last_pose() -> None:
     assert hold_standing_start(np.zeros((0, 3)), np.zeros((0, 3)), GATE).shape == (0, 3)
 
 
-def test_the_anchor_is_the_convergence_when_the_robot_drove_little_before_it() -> None:
+def test_the_anchor_is_where_the_path_settles_after_little_driving() -> None:
     odom = odometry(5, 6)  # drives 0.1 m per scan from scan 5
     path = np.zeros((11, 3))
-    path[:7] = [[30.0 + k, -7.0, 2.0] for k in range(7)]  # unconverged poses, moving included
-    path[7:] = [[10.0 + 0.1 * k, 4.0, 0.5] for k in range(4)]
-    out = hold_standing_start(path, odom, GATE, converged_index=7, max_carry_m=0.5)
+    path[:7] = [[30.0 + k, -7.0, 2.0] for k in range(7)]  # unsettled poses, moving included
+    path[7:] = [[10.0 + 0.1 * k, 4.0, 0.002] for k in range(4)]  # continuous with the odometry
+    out = hold_standing_start(path, odom, GATE, max_carry_m=0.5)
     for i in range(7):
         np.testing.assert_array_equal(out[i], compose_delta(path[7], odom[7], odom[i]))
     np.testing.assert_array_equal(out[7:], path[7:])
-    # driven 0.2 m from the first moving scan to the convergence: beyond 0.15 m, scan 5 anchors
-    far = hold_standing_start(path, odom, GATE, converged_index=7, max_carry_m=0.15)
+    # the path jumps 0.1 m and 0.2 m after the first moving scan: within 0.05 m, scan 5 anchors
+    far = hold_standing_start(path, odom, GATE, max_carry_m=0.05)
     np.testing.assert_array_equal(far, hold_standing_start(path, odom, GATE))
     np.testing.assert_array_equal(far[5:], path[5:])
