@@ -89,10 +89,11 @@ def main() -> None:
         if best_warm is not None:
             rows.insert(1, best_warm)
         cache_mb = _dir_mb(work / "cache")
-        map_text = (work / "tb4.yaml").read_text()
+        width, height = (work / "tb4.pgm").read_bytes().split(maxsplit=3)[1:3]
         rrd_mb = (work / "tb4.rrd").stat().st_size / 1e6
-    print(f"# simulate {sim_s:.1f} s; map {map_text.split()[1]} ; cache {cache_mb:.0f} MB; "
-          f".rrd {rrd_mb:.1f} MB")  # fmt: skip
+    cells = int(width) * int(height)
+    print(f"# simulate {sim_s:.1f} s; map {int(width)} x {int(height)} cells "
+          f"({cells / 1e6:.2f} M); cache {cache_mb:.0f} MB; .rrd {rrd_mb:.1f} MB")  # fmt: skip
     print_table(["run", "wall s", *(f"{k} s" for k in STAGES), "caster", "localized"], rows)
     footer()
 

@@ -103,7 +103,7 @@ class StagedOutputs:
         so a signal cannot leave some targets new and others old.
         """
         done: dict[str, Path] = {}
-        with _signals_held():
+        with signals_held():
             for key, tmp in list(self._temps.items()):
                 os.chmod(tmp, 0o644)
                 os.replace(tmp, self.targets[key])
@@ -126,7 +126,7 @@ class StagedOutputs:
 
 
 @contextlib.contextmanager
-def _signals_held() -> Iterator[None]:
+def signals_held() -> Iterator[None]:
     """Defer SIGINT and SIGTERM to the end of the block, then deliver the first one.
 
     Python runs signal handlers in the main thread: elsewhere the block is a no-op.

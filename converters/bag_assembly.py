@@ -51,14 +51,15 @@ class BagOptions:
     nav_msgs/Odometry topic (needed when it has several); ``odom_frame`` / ``base_frame``: read
     odometry from the ``/tf`` chain between these frames instead of an Odometry topic
     (default, when the bag has no Odometry topic: odom -> base_footprint or base_link);
-    ``map_topic``: the nav_msgs/OccupancyGrid topic; ``require_map``: fail without one.
+    ``map_topic``: the nav_msgs/OccupancyGrid topic (None: read no map); ``require_map``: fail
+    without one.
     """
 
     scan_topic: str | None = None
     odom_topic: str | None = None
     odom_frame: str | None = None
     base_frame: str | None = None
-    map_topic: str = "/map"
+    map_topic: str | None = "/map"
     require_map: bool = False
 
 

@@ -209,6 +209,12 @@ def _collect(name: str, bag: Path, kind: str, options: BagOptions) -> Collected:
             raise InputError(name, f"no sensor_msgs/LaserScan topic (topics present: {present})")
         got.scan_topic = scan_topic
         frames_given = options.odom_frame is not None or options.base_frame is not None
+        if frames_given and options.odom_topic is not None:
+            raise InputError(
+                "--odom-frame/--base-frame",
+                "read odometry from /tf; with --odom-topic the frames are its messages' own: "
+                "give one or the other",
+            )
         odom_topic = None
         if options.odom_topic is not None or not frames_given:
             odom_topic = _choose(

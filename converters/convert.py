@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import os
 import time
@@ -12,7 +13,7 @@ from typing import TYPE_CHECKING
 from converters.atomic import atomic_path, check_output_paths
 from converters.course_log import LogSummary, ReadStats, iter_records, summarize_log
 from converters.errors import InputError
-from converters.maps import read_map
+from converters.maps import load_map, read_map
 from converters.mcap_reader import McapLog, read_mcap
 from converters.mcap_writer import write_mcap, write_sequences_mcap
 
@@ -32,6 +33,7 @@ class ConvertReport:
     seconds: float
     size_bytes: int = 0
     laser_offset: tuple[float, float, float] | None = None
+    warnings: tuple[str, ...] = ()  # one line each: the map's and the bag's
 
     def summary(self) -> str:
         """Return a one-line human summary of the conversion."""
@@ -132,8 +134,15 @@ def convert_bag(
     check_output_paths(
         {"-o": out_path}, (bag_path, Path(map_path) if map_path is not None else None)
     )
-    log = read_bag(bag_path, options if options is not None else BagOptions())
-    grid = read_map(map_path) if map_path is not None else log.grid
+    options = options if options is not None else BagOptions()
+    if map_path is not None:  # the bag's own /map is not read
+        options = dataclasses.replace(options, map_topic=None)
+    log = read_bag(bag_path, options)
+    warnings = log.warnings
+    grid = log.grid
+    if map_path is not None:
+        read = load_map(map_path)
+        grid, warnings = read.grid, (*read.warnings, *warnings)
     with atomic_path(out_path) as tmp, tmp.open("wb") as out:
         written = write_sequences_mcap(
             out, log.scans, log.odometry, grid,
@@ -150,4 +159,5 @@ def convert_bag(
         n_skipped=0,
         seconds=time.perf_counter() - start,
         size_bytes=out_path.stat().st_size,
+        warnings=tuple(warnings),
     )

@@ -46,7 +46,8 @@ def read_mcap(
         path = Path(source)
         if not path.is_file():
             raise InputError(path, "no such file")
-        _check_magic(str(path), path.open("rb").read(len(_MCAP_MAGIC)))
+        with path.open("rb") as f:
+            _check_magic(str(path), f.read(len(_MCAP_MAGIC)))
         return read_kind(path, "mcap", options)
     name = str(getattr(source, "name", "<stream>"))
     with tempfile.TemporaryDirectory(prefix="mcl-mcap-") as tmp:

@@ -316,11 +316,13 @@ def apply_map_rules(
     occupied = occ > cfg.occupied_thresh
     free = ~occupied & (occ < cfg.free_thresh)
     if cfg.mode == "trinary":
-        # A free cell keeps the probability its pixel states: a light-grey "free" cell (such as
-        # map_saver's unknown 205 under a free_thresh above 0.196) lets rays through but stays
-        # out of global initialization (mcl's init_max_occupancy), so a huge outside costs none.
+        # A free cell is 0, but one that map_saver's own thresholds would not call free (its
+        # unknown 205 under a free_thresh above 0.196) keeps its pixel's probability: it lets
+        # rays through but stays out of global initialization (mcl's init_max_occupancy), so a
+        # huge unmapped outside holds no particle.
         unknown = ~(occupied | free)
-        occupancy = np.where(occupied | unknown, 1.0, occ)
+        saver_free = occ < DEFAULT_FREE_THRESH
+        occupancy = np.where(occupied | unknown, 1.0, np.where(saver_free, 0.0, occ))
     else:  # scale: only transparency makes a cell unknown
         if image.alpha is None:
             unknown = np.zeros(occ.shape, dtype=np.bool_)

@@ -40,13 +40,24 @@ def _wrap(angle_rad: float) -> float:
     return (angle_rad + math.pi) % (2 * math.pi) - math.pi
 
 
+def _unit(qx: float, qy: float, qz: float, qw: float) -> tuple[float, float, float, float]:
+    """Return the quaternion scaled to unit length (as given when it is one to 1e-12)."""
+    n = qx * qx + qy * qy + qz * qz + qw * qw
+    if abs(n - 1.0) <= 1e-12 or not n > 0.0:
+        return qx, qy, qz, qw
+    s = 1.0 / math.sqrt(n)
+    return qx * s, qy * s, qz * s, qw * s
+
+
 def yaw_rad(qx: float, qy: float, qz: float, qw: float) -> float:
-    """Return the yaw (rotation about z, ZYX convention) of a quaternion."""
+    """Return the yaw (rotation about z, ZYX convention) of a quaternion of any length."""
+    qx, qy, qz, qw = _unit(qx, qy, qz, qw)
     return math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
 
 
 def is_upside_down(qx: float, qy: float, qz: float, qw: float) -> bool:
     """Return whether a quaternion turns the z axis downwards (a laser mounted upside down)."""
+    qx, qy, qz, qw = _unit(qx, qy, qz, qw)
     return bool(1.0 - 2.0 * (qx * qx + qy * qy) < 0.0)
 
 

@@ -166,8 +166,7 @@ class ParticleFilter:
         """Return ``p`` (N,) weighted by the scan (or the challenger's particles that take
         over); prior weights are kept when no particle can explain the scan or it has no
         valid reading."""
-        beams = scan.ranges_m
-        if beams.size and np.isnan(beams).all():  # beams, none valid: the scan is no evidence
+        if self.sensor.nats_per_measurement(scan) == 0.0:  # no valid reading among those used
             return Particles(p.x, p.y, p.theta, p.log_w)
         converged = self.last_estimate is not None and self.last_estimate.converged
         ll = log_likelihoods(self.sensor, p, scan, converged)

@@ -22,11 +22,11 @@ from typing import Any
 
 import numpy as np
 
+from converters.bag_assembly import BagOptions
 from converters.errors import InputError
 from mcl.evaluation.agreement import AgreementMetrics
 from mcl.evaluation.truth import TruthMetrics
 from mcl.types import F64
-from pipeline.inputs import Topics
 
 KIDNAP_COMMENT = "kidnap_at_s"
 _N_WINDOWS = 10
@@ -111,7 +111,7 @@ def evaluate_log(
     map_path: Path | None = None,
     config_path: Path | None = None,
     kidnap_at_s: float | None = None,
-    topics: Topics | None = None,
+    topics: BagOptions | None = None,
 ) -> LogEvaluation:
     """Return the truth-free metrics of the TUM ``estimate`` on ``log`` (name, log or MCAP)."""
     from mcl.evaluation.agreement import agreement_metrics, path_signals

@@ -8,27 +8,27 @@ result.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from converters.bag_assembly import BagOptions
 from converters.bundled import bundled_map_path, resolve_log
 from converters.errors import InputError
 from converters.mcap_reader import McapLog
 from mcl.types import OccupancyGrid, ScanSequence
 
 __all__ = [
+    "BagOptions",
     "LoadedInput",
-    "Topics",
+    "check_no_bag_options",
     "default_output",
     "input_kind",
     "input_stem",
-    "is_mcap",
     "load_input",
     "resolve_log_and_map",
 ]
-
-_MCAP_MAGIC = b"\x89MCAP"
 
 
 def resolve_log_and_map(log: str, map_path: Path | None) -> tuple[Path, Path]:
@@ -46,37 +46,17 @@ def default_output(log_path: Path, suffix: str) -> Path:
     return Path.cwd() / "runs" / f"{input_stem(log_path)}{suffix}"
 
 
-def is_mcap(path: Path) -> bool:
-    """Return whether ``path`` starts with the MCAP magic bytes."""
-    try:
-        with open(path, "rb") as f:
-            return f.read(len(_MCAP_MAGIC)) == _MCAP_MAGIC
-    except OSError:
-        return False
-
-
 def input_stem(path: Path) -> str:
-    """Return a log's name without ``.gz``, ``.log``, ``.mcap``, ``.db3`` and ``.bag`` suffixes."""
-    name = path.resolve().name if path.name in ("", ".", "..") else path.name
+    """Return a log's name without ``.gz``, ``.log``, ``.mcap``, ``.db3`` and ``.bag`` suffixes
+    (a rosbag2 folder's name for its ``metadata.yaml``)."""
+    if path.name in ("", ".", ".."):
+        path = path.resolve()
+    if path.name == "metadata.yaml":
+        path = path.resolve().parent
+    name = path.name
     for suffix in (".gz", ".log", ".mcap", ".db3", ".bag"):
         name = name.removesuffix(suffix)
     return name
-
-
-@dataclass(frozen=True)
-class Topics:
-    """Which topics and frames of a bag to read; None: found on their own.
-
-    ``scan_topic``: the LaserScan topic (needed when a bag has several); ``odom_topic``: the
-    nav_msgs/Odometry topic; ``odom_frame`` / ``base_frame``: the /tf frames odometry is
-    read from when the bag has no Odometry topic (default odom -> base_footprint or
-    base_link).
-    """
-
-    scan_topic: str | None = None
-    odom_topic: str | None = None
-    odom_frame: str | None = None
-    base_frame: str | None = None
 
 
 @dataclass(frozen=True)
@@ -147,6 +127,19 @@ def input_kind(path: Path) -> str:
     return "course_log"
 
 
+_BAG_FLAGS = {
+    "scan_topic": "--scan-topic", "odom_topic": "--odom-topic", "odom_frame": "--odom-frame",
+    "base_frame": "--base-frame",
+}  # fmt: skip
+
+
+def check_no_bag_options(topics: BagOptions) -> None:
+    """Raise InputError naming the first topic or frame option given for a course log."""
+    for name, flag in _BAG_FLAGS.items():
+        if getattr(topics, name) is not None:
+            raise InputError(flag, "applies to ROS bags only, not to course logs")
+
+
 def _map_warnings(map_path: Path) -> tuple[str, ...]:
     """Return the warnings of reading the map at ``map_path``."""
     from converters.maps import load_map
@@ -155,30 +148,28 @@ def _map_warnings(map_path: Path) -> tuple[str, ...]:
 
 
 def load_input(
-    spec: str, map_path: Path | None, workdir: Path, topics: Topics | None = None
+    spec: str, map_path: Path | None, workdir: Path, topics: BagOptions | None = None
 ) -> LoadedInput:
     """Return the input ``spec`` (bundled name, course log or bag) with its map.
 
     A bag (rosbag2 folder, .db3, .mcap, ROS 1 .bag) is read with its topics and frames found
-    on their own unless ``topics`` names them; its ``/map`` is used unless ``map_path`` is
-    given. A course log is converted into ``workdir`` with its map (``map_path`` or the
-    bundled Wean map) on ``/map`` and read back, so that a course log and its MCAP give the
-    same run.
+    on their own unless ``topics`` names them; its ``/map`` is read unless ``map_path`` is
+    given. A course log (the topic and frame options are refused for it) is converted into
+    ``workdir`` with its map (``map_path`` or the bundled Wean map) on ``/map`` and read back,
+    so that a course log and its MCAP give the same run.
     """
-    from converters.bag_reader import BagOptions, read_bag
+    from converters.bag_reader import read_bag
     from converters.convert import convert_log
 
     start = time.perf_counter()
-    topics = topics if topics is not None else Topics()
+    topics = topics if topics is not None else BagOptions()
     path = Path(spec)
     kind = input_kind(path) if path.exists() else "bundled"
     if kind not in ("bundled", "course_log"):
         if map_path is not None and not map_path.is_file():
             raise InputError(map_path, "no such map file")
-        options = BagOptions(
-            scan_topic=topics.scan_topic, odom_topic=topics.odom_topic,
-            odom_frame=topics.odom_frame, base_frame=topics.base_frame,
-        )  # fmt: skip
+        read_map_topic = map_path is None and topics.map_topic is not None
+        options = topics if read_map_topic else dataclasses.replace(topics, map_topic=None)
         log = read_bag(path, options)
         warnings = log.warnings
         if map_path is not None:
@@ -192,6 +183,7 @@ def load_input(
             raise InputError(path, "the bag has no /map topic; give the map with --map")
         source, mcap_path = path, (path if kind == "mcap" else None)
     else:
+        check_no_bag_options(topics)
         source = resolve_log(spec)
         log_path, map_file = resolve_log_and_map(spec, map_path)
         warnings = _map_warnings(map_file) if map_file.suffix.lower() in (".yaml", ".yml") else ()

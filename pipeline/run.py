@@ -29,7 +29,7 @@ from mcl.filter import ParticleFilter
 from mcl.localize import PreparedMap
 from mcl.run import RunResult
 from mcl.types import OccupancyGrid, ScanSequence
-from pipeline.inputs import LoadedInput, Topics, load_input
+from pipeline.inputs import BagOptions, LoadedInput, load_input
 from pipeline.progress import Progress
 from pipeline.resources import check_memory
 from pipeline.summary import build_summary, localization_verdict, summary_line
@@ -67,7 +67,7 @@ class RunOptions:
 
     input: str = DEFAULT_LOG
     map_path: Path | None = None
-    topics: Topics = field(default_factory=Topics)
+    topics: BagOptions = field(default_factory=BagOptions)
     output: Path | None = None
     record: bool = True
     config_path: Path | None = None

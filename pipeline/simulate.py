@@ -249,9 +249,9 @@ class _StagedTree:
         """Move every staged output onto its target (SIGINT/SIGTERM deferred meanwhile)."""
         import os
 
-        from converters.atomic import _signals_held
+        from converters.atomic import signals_held
 
-        with _signals_held():
+        with signals_held():
             for key, target in self.targets.items():
                 staged = self.temp(key)
                 if not staged.exists():
@@ -356,9 +356,12 @@ def _standing_s(sim: SimulatedLog) -> float:
 def simulate_bag(
     profile_name: str, seed: int, output: Path, *, storage: str = "sqlite3",
     duration_s: float | None = None, map_path: Path | None = None, truth: Path | None = None,
-    progress: Progress | None = None,
+    resolution_m: float | None = None, progress: Progress | None = None,
 ) -> BagOutcome:  # fmt: skip
-    """Simulate a robot profile in the map (default Wean); write its bag, map and truth."""
+    """Simulate a robot profile in the map (default Wean); write its bag, map and truth.
+
+    ``resolution_m``: the cell size of the map it drives and writes (default the profile's).
+    """
     from converters.bag_writer import STORAGES, write_rosbag2
     from converters.bundled import bundled_map_path
     from converters.maps import read_map
@@ -377,6 +380,11 @@ def simulate_bag(
     if seed < 0:
         raise InputError("--seed", f"must be >= 0, got {seed}")
     profile = PROFILES[profile_name]
+    if resolution_m is not None:
+        try:
+            profile = dataclasses.replace(profile, map_resolution_m=float(resolution_m))
+        except ValueError as exc:
+            raise InputError("--resolution", str(exc)) from None
     map_file = map_path if map_path is not None else bundled_map_path()
     if not map_file.is_file():
         raise InputError(map_file, "no such map file")

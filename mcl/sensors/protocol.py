@@ -21,5 +21,6 @@ class SensorModel(Protocol):
         ...
 
     def nats_per_measurement(self, scan: Scan) -> float:
-        """Return the factor turning log_likelihood into nats per measurement."""
+        """Return the factor turning log_likelihood into nats per measurement (0: the scan has
+        no valid measurement, and the filter does not weigh it)."""
         ...

@@ -7,7 +7,7 @@ stop a ray (P(occupied) at or above the threshold, or unknown) become occupied (
 known cells free (0.0): the laser and the map written for the filter then agree on every cell
 whatever thresholds the map file uses. Unknown cells that touch a free cell become walls, as
 a mapper's map closes its free space with the walls its laser saw: the unknown outside stays
-beyond them, where no beam reaches (and where a map file that reads it as free costs nothing).
+beyond them, where no beam reaches.
 """
 
 from __future__ import annotations

@@ -11,12 +11,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from converters.bag_assembly import BagOptions
 from converters.errors import InputError
 from mcl.config import FilterConfig
 from mcl.types import F64, I64
 from pipeline.batch.cluster import available_cores, host_of
 from pipeline.batch.layout import NAME_OK, RECORDING, TRAJECTORY
-from pipeline.inputs import Topics
 from pipeline.run import DEFAULT_MAX_RECORDED_PARTICLES
 
 __all__ = [
@@ -60,7 +60,7 @@ class Job:
     log_name: str
     seed: int
     map_path: str | None = None
-    topics: Topics = field(default_factory=Topics)
+    topics: BagOptions = field(default_factory=BagOptions)
     scans: tuple[int, int | None] | None = None
     record: bool = False
     max_recorded_particles: int = DEFAULT_MAX_RECORDED_PARTICLES
@@ -242,7 +242,7 @@ def plan_jobs(
     configs: Sequence[ConfigSpec],
     *,
     map_path: Path | None = None,
-    topics: Topics | None = None,
+    topics: BagOptions | None = None,
     scans: tuple[int, int | None] | None = None,
     record: bool = False,
     max_recorded_particles: int = DEFAULT_MAX_RECORDED_PARTICLES,
@@ -263,7 +263,7 @@ def plan_jobs(
             log_name=name,
             seed=int(seed),
             map_path=mp,
-            topics=topics if topics is not None else Topics(),
+            topics=topics if topics is not None else BagOptions(),
             scans=scans,
             record=record,
             max_recorded_particles=max_recorded_particles,

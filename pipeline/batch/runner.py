@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from converters.bag_assembly import BagOptions
 from converters.errors import InputError
 from pipeline.batch.cluster import ClusterInfo, open_cluster
 from pipeline.batch.jobs import (
@@ -28,7 +29,6 @@ from pipeline.batch.store import (
     store_output,
     write_batch_json,
 )
-from pipeline.inputs import Topics
 from pipeline.progress import BatchProgress
 from pipeline.run import DEFAULT_MAX_RECORDED_PARTICLES
 
@@ -53,7 +53,7 @@ class BatchOptions:
     scheduler: str | None = None
     workers: int | None = None
     map_path: Path | None = None
-    topics: Topics = field(default_factory=Topics)
+    topics: BagOptions = field(default_factory=BagOptions)
     scans: tuple[int, int | None] | None = None
     particles: int | None = None
     retry_failed: bool = False

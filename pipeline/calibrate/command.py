@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from converters.atomic import StagedOutputs, check_output_paths
+from converters.bag_assembly import BagOptions
 from converters.errors import InputError
 from mcl.config import FilterConfig
 from mcl.types import OccupancyGrid, ScanSequence
@@ -22,7 +23,6 @@ from pipeline.calibrate.readings import (
     match_trajectory,
 )
 from pipeline.calibrate.report import DEFAULT_Z_STARS_M, config_text, outcome_view
-from pipeline.inputs import Topics
 from pipeline.progress import Progress
 from pipeline.run import DEFAULT_LOG, RunOutcome
 
@@ -67,7 +67,7 @@ class CalibrateOptions:
     recording: Path | None = None
     z_stars_m: tuple[float, ...] = DEFAULT_Z_STARS_M
     cache_dir: Path | None = None
-    topics: Topics = field(default_factory=Topics)
+    topics: BagOptions = field(default_factory=BagOptions)
 
 
 @dataclass

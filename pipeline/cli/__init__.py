@@ -20,7 +20,7 @@ __all__ = ["app", "main", "use_fast_threading_layer"]
 
 app = typer.Typer(
     name="mcl",
-    help="Monte Carlo localization for course logs and ROS 2 MCAP: convert, run, inspect.",
+    help="Monte Carlo localization for ROS bags and course logs: convert, run, inspect.",
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,

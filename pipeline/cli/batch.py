@@ -116,10 +116,10 @@ def batch(
     """
 
     def go() -> None:
+        from converters.bag_assembly import BagOptions
         from pipeline.batch.jobs import DEFAULT_LOGS
         from pipeline.batch.runner import BatchOptions, run_batch
         from pipeline.cli.parsing import parse_scan_range, parse_seeds
-        from pipeline.inputs import Topics
         from pipeline.progress import batch_progress
 
         options = BatchOptions(
@@ -132,7 +132,7 @@ def batch(
             scheduler=scheduler,
             workers=workers,
             map_path=map_path,
-            topics=Topics(scan_topic, odom_topic, odom_frame, base_frame),
+            topics=BagOptions(scan_topic, odom_topic, odom_frame, base_frame),
             scans=parse_scan_range(scans) if scans is not None else None,
             particles=particles,
             retry_failed=retry_failed,

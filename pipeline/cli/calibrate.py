@@ -28,7 +28,8 @@ def calibrate(
     log: Annotated[
         str,
         typer.Argument(
-            help="Bundled log name (robotdata1..5), course log (.log/.log.gz) or ROS 2 MCAP."
+            help="ROS bag (rosbag2 folder, .db3, .mcap, ROS 1 .bag), bundled log name "
+            "(robotdata1..5) or course log (.log/.log.gz)."
         ),
     ],
     output: Annotated[
@@ -151,11 +152,11 @@ def calibrate(
     """
 
     def go() -> None:
+        from converters.bag_assembly import BagOptions
         from pipeline.calibrate.command import CalibrateOptions
         from pipeline.calibrate.command import calibrate as run_calibration
         from pipeline.calibrate.report import DEFAULT_Z_STARS_M, summary_text
         from pipeline.cli.parsing import parse_scan_range
-        from pipeline.inputs import Topics
         from pipeline.progress import console_progress
 
         options = CalibrateOptions(
@@ -166,7 +167,7 @@ def calibrate(
             motion_floor=motion_floor, apply_motion=apply_motion, plots_dir=plots,
             recording=recording,
             z_stars_m=tuple(z_star) if z_star else DEFAULT_Z_STARS_M,
-            topics=Topics(scan_topic, odom_topic, odom_frame, base_frame),
+            topics=BagOptions(scan_topic, odom_topic, odom_frame, base_frame),
         )  # fmt: skip
         with console_progress(progress) as bar:
             outcome = run_calibration(options, bar)

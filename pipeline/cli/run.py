@@ -59,23 +59,30 @@ def convert(
     """
 
     def go() -> None:
-        from converters.bag_reader import BagOptions
+        from converters.bag_assembly import BagOptions
         from converters.convert import convert_bag, convert_log
-        from pipeline.inputs import default_output, input_kind, resolve_log_and_map
+        from converters.errors import InputError
+        from pipeline.inputs import (
+            check_no_bag_options,
+            default_output,
+            input_kind,
+            resolve_log_and_map,
+        )
 
         path = Path(log)
         if path.exists() and input_kind(path) != "course_log":
             if map_path is not None and not map_path.is_file():
-                from converters.errors import InputError
-
                 raise InputError(map_path, "no such map file")
+            if skip_bad_lines:
+                raise InputError("--skip-bad-lines", "applies to course logs only, not to bags")
             out = output if output is not None else default_output(path, ".mcap")
-            topics = BagOptions(
-                scan_topic=scan_topic, odom_topic=odom_topic, odom_frame=odom_frame,
-                base_frame=base_frame,
-            )  # fmt: skip
-            typer.echo(convert_bag(path, map_path, out, topics).summary())
+            topics = BagOptions(scan_topic, odom_topic, odom_frame, base_frame)
+            report = convert_bag(path, map_path, out, topics)
+            for line in report.warnings:
+                typer.echo(f"warning: {line}", err=True)
+            typer.echo(report.summary())
             return
+        check_no_bag_options(BagOptions(scan_topic, odom_topic, odom_frame, base_frame))
         log_path, map_file = resolve_log_and_map(log, map_path)
         out = output if output is not None else default_output(log_path, ".mcap")
         report = convert_log(log_path, map_file, out, skip_bad_lines=skip_bad_lines)
@@ -89,8 +96,8 @@ def run(
     log: Annotated[
         str,
         typer.Argument(
-            help="Bundled log name (robotdata1..5), course log (.log/.log.gz, converted to MCAP "
-            "on the way) or ROS 2 MCAP (laser or landmark).",
+            help="ROS bag (rosbag2 folder, .db3, .mcap, ROS 1 .bag; or a landmark MCAP), "
+            "bundled log name (robotdata1..5) or course log (.log/.log.gz).",
             default_factory=FieldDefault(f"{_RUN}.input"),
         ),
     ],
@@ -98,7 +105,7 @@ def run(
         Path | None,
         typer.Option(
             "--map",
-            help="Map (bee-map .dat[.gz] or ROS map.yaml); default: the MCAP's /map, or the "
+            help="Map (ROS map.yaml or bee-map .dat[.gz]); default: the bag's /map, or the "
             "bundled Wean map for course logs.",
         ),
     ] = None,
@@ -249,14 +256,14 @@ def run(
                 record=not no_recording, max_recorded_particles=max_recorded_particles,
                 initial_pose=pose, progress=progress,
             )  # fmt: skip
-        from pipeline.inputs import Topics
+        from converters.bag_assembly import BagOptions
         from pipeline.run import RunOptions
         from pipeline.run import run as run_mcl
 
         options = RunOptions(
             input=log,
             map_path=map_path,
-            topics=Topics(scan_topic, odom_topic, odom_frame, base_frame),
+            topics=BagOptions(scan_topic, odom_topic, odom_frame, base_frame),
             output=output,
             record=not no_recording,
             config_path=config,

@@ -72,6 +72,18 @@ def simulate_cmd(
         Path | None,
         typer.Option("--map", help="Map (bee-map .dat[.gz] or ROS map.yaml; default Wean)."),
     ] = None,
+    resolution: Annotated[
+        float | None,
+        typer.Option(
+            "--resolution",
+            help="With --profile: the cell size (m) of the map it drives and writes.",
+            default_factory=FieldDefault(
+                "mcl.sim.profiles:RobotProfile.map_resolution_m",
+                use=False,
+                note="the profile's; e.g. ",
+            ),
+        ),
+    ],
     seed: Annotated[int, typer.Option("--seed", help="Random seed (fixes the log).")] = 0,
     truth: Annotated[
         Path | None,
@@ -169,10 +181,11 @@ def simulate_cmd(
         if profile is not None:
             bag_go()
             return
-        if _given(ctx, "storage"):
-            from converters.errors import InputError
+        for name in ("storage", "resolution"):
+            if _given(ctx, name):
+                from converters.errors import InputError
 
-            raise InputError("--storage", "applies only with --profile (a bag)")
+                raise InputError(f"--{name}", "applies only with --profile (a bag)")
         from pipeline.simulate import simulate_log, simulation_params
 
         params = simulation_params(
@@ -200,7 +213,7 @@ def simulate_cmd(
         with console_progress(progress) as report:
             outcome = simulate_bag(
                 profile, seed, output, storage=storage, duration_s=duration, map_path=map_path,
-                truth=truth, progress=report,
+                truth=truth, resolution_m=resolution, progress=report,
             )  # fmt: skip
         typer.echo(outcome.line())
 
@@ -317,11 +330,11 @@ def evaluate_cmd(
             typer.echo(json.dumps(ev.truth_json(t)) if as_json else ev.truth_report(t))
             return t.metrics.success
         assert log is not None
-        from pipeline.inputs import Topics
+        from converters.bag_assembly import BagOptions
 
         r = ev.evaluate_log(
             estimate, log, map_path=map_path, config_path=config, kidnap_at_s=kidnap_at,
-            topics=Topics(scan_topic, odom_topic, odom_frame, base_frame),
+            topics=BagOptions(scan_topic, odom_topic, odom_frame, base_frame),
         )  # fmt: skip
         typer.echo(json.dumps(ev.log_json(r)) if as_json else ev.log_report(r))
         return bool(r.metrics.localized and (r.metrics.relocalized is not False))

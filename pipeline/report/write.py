@@ -43,7 +43,7 @@ class ReportPaths:
 
 
 def grid_for(row: RunRow, map_path: str | None) -> OccupancyGrid | None:
-    """Return the map a run used: the batch's ``--map``, an MCAP input's /map, else the bundled
+    """Return the map a run used: the batch's ``--map``, a bag input's /map, else the bundled
     Wean map; None if it cannot be read here."""
     from converters.bundled import bundled_map_path
     from converters.maps import read_map
@@ -52,13 +52,11 @@ def grid_for(row: RunRow, map_path: str | None) -> OccupancyGrid | None:
         if map_path is not None:
             return read_map(map_path) if Path(map_path).is_file() else None
         src = Path(row.input)
-        if src.is_file():
-            from pipeline.inputs import is_mcap
+        if src.exists():
+            from converters.bag_reader import bag_kind, read_bag
 
-            if is_mcap(src):
-                from converters.mcap_reader import read_mcap
-
-                return read_mcap(src).grid
+            if bag_kind(src) is not None:  # a bag's own /map (None without one)
+                return read_bag(src).grid
         return read_map(bundled_map_path())
     except (InputError, OSError, ValueError):
         return None

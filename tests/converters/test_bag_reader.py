@@ -449,3 +449,9 @@ def test_zero_is_a_reading_where_range_min_is_zero(tmp_path: Path) -> None:
     )
     s = read_bag(write(tmp_path, msgs)).scans
     np.testing.assert_array_equal(s.ranges_m[0], [0.0, 2.0, NAN, NAN])
+
+
+def test_odometry_topic_and_frames_are_one_or_the_other(tmp_path: Path) -> None:
+    path = write(tmp_path, basic())
+    with pytest.raises(InputError, match="give one or the other"):
+        read_bag(path, BagOptions(odom_topic="/odom", base_frame="base_footprint"))

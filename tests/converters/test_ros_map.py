@@ -23,8 +23,8 @@ U = math.nan  # expected occupancy of an unknown cell
 ROW = [0, 89, 90, 204, 205, 206, 255]
 OCC = [(255 - v) / 255 for v in ROW]  # 1, .651, .647, .200, .196078, .192, 0
 EXPECTED = {
-    # trinary: occ > 0.65 occupied (1), occ < 0.196 free (keeping its occ), else unknown
-    ("trinary", 0): [1.0, 1.0, U, U, U, OCC[5], 0.0],
+    # trinary: occ > 0.65 occupied (1), occ < 0.196 free (0), else unknown
+    ("trinary", 0): [1.0, 1.0, U, U, U, 0.0, 0.0],
     ("trinary", 1): [0.0, U, U, 1.0, 1.0, 1.0, 1.0],
     # scale: between the thresholds (occ - 0.196) / (0.65 - 0.196); no alpha: never unknown
     ("scale", 0): [
@@ -134,18 +134,18 @@ SAVER_ROW = [[205, 205, 205, 254]]  # three map_saver unknowns, one free cell
 @pytest.mark.parametrize(
     ("mode", "thresholds", "expected", "warning"),
     [
-        ("trinary", "", [U, U, U, 1 / 255], None),
+        ("trinary", "", [U, U, U, 0.0], None),
         (
             "trinary",
             "free_thresh: 0.25\n",
-            [50 / 255, 50 / 255, 50 / 255, 1 / 255],
+            [50 / 255, 50 / 255, 50 / 255, 0.0],  # 205 free by the rule, keeping P 0.196
             "free_thresh 0.25 reads pixel 205 (map_saver's unknown) as free: 75% of the map's "
             "cells; set free_thresh to 0.196 or less to keep them unknown",
         ),
         (
             "trinary",
             "occupied_thresh: 0.1\n",
-            [1.0, 1.0, 1.0, 1 / 255],
+            [1.0, 1.0, 1.0, 0.0],
             "occupied_thresh 0.1 reads pixel 205 (map_saver's unknown) as occupied: 75% of the "
             "map's cells; set occupied_thresh to 0.197 or more to keep them unknown",
         ),
@@ -199,7 +199,7 @@ def test_alpha_in_trinary_mode_is_averaged_in(tmp_path: Path) -> None:
     # gray 205 transparent: occ = (1020 - 615) / 1020 = 0.397 -> unknown
     la = np.array([[[205, 255], [205, 0], [255, 255], [0, 255]]], dtype=np.uint8)
     read = load_map(write_yaml(tmp_path, yaml_for(png(tmp_path, la, "LA"))))
-    np.testing.assert_allclose(cells(read.grid), [150 / 1020, U, 0.0, 1.0])
+    np.testing.assert_allclose(cells(read.grid), [0.0, U, 0.0, 1.0])
     (warning,) = read.warnings
     assert warning.startswith(
         "free_thresh 0.196 reads pixel 205 (map_saver's unknown) with its alpha averaged in, "
@@ -341,7 +341,7 @@ def test_real_world_yamls(tmp_path: Path) -> None:
         grid = read_ros_map(sub / "m.yaml")
         assert (grid.resolution_m, grid.origin_x_m, grid.origin_y_m) == (0.05, -1.0, -2.5)
         np.testing.assert_array_equal(grid.unknown[:, 0], [False, False, True])
-        np.testing.assert_array_equal(grid.occupancy[:2, 0], [1.0, 1 / 255])
+        np.testing.assert_array_equal(grid.occupancy[:2, 0], [1.0, 0.0])
 
 
 @pytest.mark.parametrize(
@@ -450,8 +450,7 @@ def test_trinary_round_trip_like_map_saver(tmp_path: Path) -> None:
         np.testing.assert_array_equal(pixels, [254, 254, 254, 205, 205, 0, 0, 205])
         read = load_map(path)
         assert read.warnings == ()
-        free = 1 / 255  # pixel 254 keeps its P(occupied)
-        np.testing.assert_allclose(cells(read.grid), [free, free, free, U, U, 1, 1, U])
+        np.testing.assert_allclose(cells(read.grid), [0, 0, 0, U, U, 1, 1, U])
 
 
 def test_trinary_with_free_thresh_above_saver_unknown(tmp_path: Path) -> None:
@@ -504,3 +503,10 @@ def test_wean_round_trip(tmp_path: Path) -> None:
     back = read_ros_map(write_ros_map(grid, tmp_path / "wean.yaml", image="png"))
     np.testing.assert_array_equal(back.unknown, grid.unknown)
     np.testing.assert_allclose(back.occupancy, grid.occupancy, atol=1 / 255)
+
+
+def test_light_grey_free_pixels_stay_usable(tmp_path: Path) -> None:
+    # pixel 228 (occ 0.106) is free at the default thresholds: a free cell, 0, as map_server's
+    read = load_map(write_yaml(tmp_path, yaml_for(pgm(tmp_path, [[228] * 4, [0] * 4]))))
+    assert read.warnings == ()
+    np.testing.assert_array_equal(read.grid.occupancy, [[1.0, 0.0]] * 4)

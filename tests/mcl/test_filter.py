@@ -296,11 +296,14 @@ def test_adaptive_tempering_bounds_the_ess_drop(room_pm: PreparedMap) -> None:
 
 
 def test_a_scan_without_valid_readings_is_no_evidence(room_pm: PreparedMap) -> None:
+    class Blind(ConstSensor):
+        def nats_per_measurement(self, scan: Scan) -> float:
+            return 0.0  # none of the beams it uses holds a valid reading
+
     p0 = random_particles(room_pm, 300)
-    sensor = ConstSensor(-1.0)
+    sensor = Blind(-1.0)
     pf = make_filter(room_pm, sensor, p0)
     scan = room_scan()
-    blank = Scan(np.full_like(scan.ranges_m, np.nan), scan.offset)
-    pf.update(Control(odom(1.0), odom(1.0)), blank)
+    pf.update(Control(odom(1.0), odom(1.0)), Scan(np.full_like(scan.ranges_m, np.nan), scan.offset))
     assert sensor.calls == 0
     assert pf.particles.log_w.tobytes() == p0.log_w.tobytes()

@@ -6,6 +6,7 @@ truth); the bad ones are written with rosbags' own writer (tests.converters.bag_
 
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 
@@ -57,7 +58,8 @@ def test_a_bag_folder_its_db3_and_its_conversion_run_the_same(bag: Path, tmp_pat
 
 
 def _numbers(tum: str) -> np.ndarray:
-    return np.array([[float(v) for v in line.split()] for line in tum.splitlines()])
+    rows = [line.split() for line in tum.splitlines() if not line.startswith("#")]
+    return np.array([[float(v) for v in row] for row in rows])
 
 
 def test_results_mcap_of_a_rosbag2_input(bag: Path, tmp_path: Path) -> None:
@@ -161,3 +163,32 @@ def test_a_map_yaml_naming_a_missing_image(bag: Path, tmp_path: Path) -> None:
     assert result.exit_code == 1, result.output
     (line,) = result.stderr.strip().splitlines()
     assert str(yaml) in line and "not found" in line and not out.exists()
+
+
+def test_a_robot_standing_still_first_is_localized_from_its_first_scan(tmp_path: Path) -> None:
+    # the TurtleBot-like profile: 10 s standing, a 720-beam lidar yawed 90 degrees, 0.03 m map
+    out = tmp_path / "tb"
+    args = ["simulate", "--profile", "turtlebot4", "--duration", "16", "--seed", "1", "-o",
+            str(out), "--no-progress"]  # fmt: skip
+    assert runner.invoke(app, args).exit_code == 0
+    est, summary = tmp_path / "est.tum", tmp_path / "s.json"
+    args = ["run", str(out), "--map", f"{out}.yaml", "--no-recording", "--trajectory", str(est),
+            "--summary-json", str(summary), "--no-progress"]  # fmt: skip
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    assert "reads pixel 205 (map_saver's unknown) as free" in result.stderr
+    assert json.loads(summary.read_text())["localized"] is True
+    got, truth = _numbers(est.read_text()), _numbers(Path(f"{out}.tum").read_text())
+    error_m = np.hypot(got[:, 1] - truth[:, 1], got[:, 2] - truth[:, 2])
+    assert error_m.max() < 0.1  # the standing start included
+
+
+def test_a_profile_at_a_chosen_resolution(tmp_path: Path) -> None:
+    out = tmp_path / "coarse"
+    args = ["simulate", "--profile", "flipped180", "--duration", "2", "--resolution", "0.1",
+            "-o", str(out), "--no-progress"]  # fmt: skip
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    assert "resolution: 0.1\n" in Path(f"{out}.yaml").read_text()
+    refused = runner.invoke(app, ["simulate", "--resolution", "0.1", "-o", str(tmp_path / "a.log")])
+    assert refused.exit_code == 1 and "applies only with --profile" in refused.stderr

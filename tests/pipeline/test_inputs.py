@@ -9,7 +9,7 @@ import pytest
 from converters.bundled import bundled_map_path
 from converters.convert import convert_log
 from converters.errors import InputError
-from pipeline.inputs import load_input
+from pipeline.inputs import BagOptions, input_stem, load_input
 from tests.recordings._data import small_course_log
 
 
@@ -32,3 +32,14 @@ def test_mcap_without_map_needs_map_option(small_log: Path, tmp_path: Path) -> N
 def test_unknown_input(tmp_path: Path) -> None:
     with pytest.raises(InputError, match="no such file or bundled log"):
         load_input("robotdata9", None, tmp_path)
+
+
+def test_bag_options_are_refused_for_a_course_log(small_log: Path, tmp_path: Path) -> None:
+    with pytest.raises(InputError, match="--scan-topic: applies to ROS bags only"):
+        load_input(str(small_log), None, tmp_path, BagOptions(scan_topic="/scan"))
+
+
+def test_a_rosbag2_metadata_file_names_its_folder(tmp_path: Path) -> None:
+    assert input_stem(tmp_path / "my_bag" / "metadata.yaml") == "my_bag"
+    assert input_stem(tmp_path / "my_bag") == "my_bag"
+    assert input_stem(Path("drive.db3")) == "drive" and input_stem(Path("a.bag")) == "a"
