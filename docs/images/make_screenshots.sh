@@ -9,7 +9,7 @@
 #       converged), halfway and at the end;
 #   comparison_100.png    `mcl batch robotdata1 --seeds 0-2` + `mcl report`: the comparison
 #                         recording at the end of the log;
-#   simulated_100.png     `mcl simulate` (seed 1, 60 s) + `mcl run`: a simulated robot.
+#   simulated_100.png     `mcl simulate --profile turtlebot4` (seed 1) + `mcl run`: a robot's bag.
 #
 # Needs: the project installed (the `mcl` command and rerun-sdk, which ships the viewer) and,
 # to render without a display or GPU, Mesa's software Vulkan (Debian: mesa-vulkan-drivers,
@@ -32,9 +32,10 @@ mcl batch robotdata1 --seeds 0-2 -o "$WORK/results" --no-progress >/dev/null
 mcl report "$WORK/results" >/dev/null
 "$SHOT" "$WORK/results/comparison.rrd" "$WORK/comparison.png" 1.0
 
-echo "simulated robot ..." >&2
-mcl simulate -o "$WORK/simulated.log" --seed 1 --duration 60 --no-progress >/dev/null
-mcl run "$WORK/simulated.log" --seed 0 -o "$WORK/simulated.rrd" --no-progress
+echo "simulated robot's bag ..." >&2
+mcl simulate --profile turtlebot4 -o "$WORK/simulated" --seed 1 --no-progress >/dev/null
+mcl run "$WORK/simulated" --map "$WORK/simulated.yaml" --seed 0 -o "$WORK/simulated.rrd" \
+    --no-progress
 "$SHOT" "$WORK/simulated.rrd" "$WORK/simulated.png" 1.0
 
 for f in robotdata1.png robotdata1_015.png robotdata1_050.png robotdata1_100.png \
