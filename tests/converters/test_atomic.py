@@ -81,8 +81,14 @@ def test_a_signal_during_the_renames_waits_until_every_target_is_replaced(
     for k in targets:
         staged.temp(k).write_text("new")
     monkeypatch.setattr(os, "replace", replace_and_interrupt)
-    with pytest.raises(KeyboardInterrupt):
-        staged.commit()
+    # Python's own SIGINT handler, also where this process was started with SIGINT ignored
+    # (a background job of a non-interactive shell)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            staged.commit()
+    finally:
+        signal.signal(signal.SIGINT, previous)
     assert len(calls) == 3
     assert all(p.read_text() == "new" for p in targets.values())
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.txt", "b.txt", "c.txt"]
