@@ -44,11 +44,13 @@ class FilterConfig:
     )  # fmt: skip
     ray_caster: str = param(
         "auto", 'Ray caster for the beam model: "auto", "exact", "bresenham", "marching", '
-        '"table", "cddt", "pcddt". "table" looks ranges up in a precomputed range table '
-        '(fastest); "cddt"/"pcddt" search a compressed directional distance transform '
-        '(small on large maps); "auto" picks the range table if it fits '
-        "ray_caster_memory_mb, else the PCDDT, else exact.",
-        source="Walsh and Karaman 2018 (CDDT)",
+        '"table", "cddt", "pcddt", "coarse". "table" looks ranges up in a precomputed range '
+        'table (fastest); "cddt"/"pcddt" search a compressed directional distance transform '
+        '(small on large maps); "coarse" looks up ranges tabled at one point per block of '
+        "cells, the smallest block that fits ray_caster_memory_mb (built for each run); "
+        '"auto" picks the range table if it fits ray_caster_memory_mb, else the PCDDT, else '
+        "exact.",
+        source="Walsh and Karaman 2018 (CDDT, lookup table)",
     )  # fmt: skip
     ray_caster_memory_mb: float = param(
         DEFAULT_MEMORY_BUDGET_MB,

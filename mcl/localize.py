@@ -12,6 +12,7 @@ import time
 from dataclasses import dataclass, replace
 
 import numpy as np
+from numpy.typing import NDArray
 
 from mcl.config import FilterConfig
 from mcl.diagnostics.agreement import AgreementMap, ScanAgreement
@@ -20,9 +21,16 @@ from mcl.initialization import FreeSpace, init_gaussian
 from mcl.offline.best_path import best_smoothed_path, path_scorer
 from mcl.particles import Particles
 from mcl.raycast.cddt import Cddt, build_cddt
+from mcl.raycast.coarse_table import CoarseTable
 from mcl.raycast.distance import distance_transform_m
 from mcl.raycast.ray_map import prepare_ray_map
-from mcl.raycast.registry import AUTO, choose_caster, make_caster, table_nbytes
+from mcl.raycast.registry import (
+    AUTO,
+    build_coarse_for_budget,
+    choose_caster,
+    make_caster,
+    table_nbytes,
+)
 from mcl.raycast.table import RangeTable, range_table_for_scan, table_settings
 from mcl.run import RunResult, StepCallback, run_steps
 from mcl.sensors.beam_model import Admissible, BeamModel
@@ -33,6 +41,7 @@ from mcl.types import F64, OccupancyGrid, Scan, ScanSequence
 
 __all__ = [
     "PreparedMap",
+    "coarse_for_scan",
     "geometry_of",
     "make_sensor",
     "prepare_map",
@@ -52,6 +61,7 @@ class PreparedMap:
     range_table: RangeTable | None
     cddt: Cddt | None = None
     ray_caster: str = ""  # the caster "auto" resolved to ("": resolved when the sensor is made)
+    coarse: tuple[CoarseTable, NDArray[np.int32]] | None = None  # table, its neighbour rows
 
 
 def resolve_ray_caster(
@@ -79,19 +89,34 @@ def resolve_ray_caster(
     return choose_caster(occupied, n_free, n_angles, config.ray_caster_memory_mb)
 
 
+def coarse_for_scan(
+    grid: OccupancyGrid, config: FilterConfig, angle_increment_rad: float, range_max_m: float
+) -> tuple[CoarseTable, NDArray[np.int32]]:
+    """Return the "coarse" caster's table and int32 (n_rows, 8) neighbour rows for a scan layout.
+
+    Built in memory at the scan layout's angle bins and range (``table_settings``), at the
+    smallest block that fits ``config.ray_caster_memory_mb``; ValueError if none does.
+    """
+    n_angles, max_range_m = table_settings(angle_increment_rad, range_max_m)
+    ray_map = prepare_ray_map(grid, config.occupied_threshold)
+    return build_coarse_for_budget(ray_map, n_angles, max_range_m, config.ray_caster_memory_mb)
+
+
 def prepare_map(
     grid: OccupancyGrid,
     config: FilterConfig,
     range_table: RangeTable | None = None,
     cddt: Cddt | None = None,
     ray_caster: str = "",
+    coarse: tuple[CoarseTable, NDArray[np.int32]] | None = None,
 ) -> PreparedMap:
     """Return the free space, obstacle distance map and (given) range table for ``grid``.
 
     Without ``range_table`` (or ``cddt``) the "table" ("cddt", "pcddt") ray caster builds it
     in memory when the sensor is made (the pipeline passes one from its disk cache).
     ``ray_caster``: the caster "auto" resolved to, when the caller resolved it ("" or
-    "auto": ``make_sensor`` resolves it with the config's budget).
+    "auto": ``make_sensor`` resolves it with the config's budget). ``coarse``: the "coarse"
+    caster's table and neighbour rows (``coarse_for_scan``; else built with the sensor).
     """
     ray_map = prepare_ray_map(grid, config.occupied_threshold)
     dist = distance_transform_m(ray_map.occupied, grid.resolution_m)
@@ -105,7 +130,7 @@ def prepare_map(
         np.ascontiguousarray(grid.free_mask(max_occ), dtype=np.uint8), grid.resolution_m,
         grid.origin_x_m, grid.origin_y_m,
     )  # fmt: skip
-    return PreparedMap(grid, free, agreement, admissible, range_table, cddt, ray_caster)
+    return PreparedMap(grid, free, agreement, admissible, range_table, cddt, ray_caster, coarse)
 
 
 def make_sensor(pm: PreparedMap, config: FilterConfig, geometry: ScanGeometry) -> SensorModel:
@@ -113,7 +138,8 @@ def make_sensor(pm: PreparedMap, config: FilterConfig, geometry: ScanGeometry) -
 
     The "table" ray caster uses the prepared range table, or builds one in memory for the
     scan layout (mcl.raycast.table.range_table_for_scan) when the map has none; likewise
-    "cddt" / "pcddt" with the prepared CDDT. "auto" resolves as ``resolve_ray_caster``.
+    "cddt" / "pcddt" with the prepared CDDT, "coarse" with the prepared coarse table
+    (``coarse_for_scan``). "auto" resolves as ``resolve_ray_caster``.
     """
     if config.sensor_model == "beam":
         name = pm.ray_caster
@@ -139,6 +165,12 @@ def make_sensor(pm: PreparedMap, config: FilterConfig, geometry: ScanGeometry) -
                 ray_map = prepare_ray_map(pm.grid, config.occupied_threshold)
                 cddt = build_cddt(ray_map, n_angles, pruned=name == "pcddt")
             caster = make_caster(name, cddt=cddt)
+            return BeamModel(config.beam, geometry, pm.admissible, caster=caster)
+        if name == "coarse":
+            coarse = pm.coarse or coarse_for_scan(
+                pm.grid, config, geometry.angle_increment_rad, geometry.range_max_m
+            )
+            caster = make_caster(name, coarse_table=coarse[0], coarse_nbr_rows=coarse[1])
             return BeamModel(config.beam, geometry, pm.admissible, caster=caster)
         caster = make_caster(name, pm.grid, occupied_threshold=config.occupied_threshold)
         return BeamModel(config.beam, geometry, pm.admissible, caster=caster)

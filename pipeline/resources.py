@@ -107,6 +107,13 @@ def estimate_memory(
 
             occupied = grid.occupied_mask(cfg.occupied_threshold).astype(np.uint8)
             range_table = 2 * estimate_cddt_nbytes(occupied, n_angles)  # built, then stored
+        elif grid is not None and cfg.ray_caster == "coarse":
+            from mcl.raycast.coarse_table import coarse_table_nbytes
+
+            n_free = int(grid.free_mask(cfg.occupied_threshold).sum())
+            shape = grid.occupancy.shape
+            one_cell = coarse_table_nbytes(n_free, n_angles, shape, np.uint16, neighbours=True)
+            range_table = min(one_cell, int(cfg.ray_caster_memory_mb * 1e6))  # the budget caps it
     return MemoryEstimate(particles, beam_tables, range_table, map_arrays)
 
 

@@ -153,13 +153,15 @@ def prepare(
     grid: OccupancyGrid, scans: ScanSequence, cfg: FilterConfig, cache_dir: Path | None = None
 ) -> PreparedMap:
     """Return ``mcl.localize.prepare_map`` of the grid, with the disk-cached range table (or
-    CDDT) of the ray caster the config names or "auto" picks (``resolve_ray_caster``)."""
-    from mcl.localize import prepare_map, resolve_ray_caster
+    CDDT; the coarse table built in memory) of the ray caster the config names or "auto" picks
+    (``resolve_ray_caster``)."""
+    from mcl.localize import coarse_for_scan, prepare_map, resolve_ray_caster
     from mcl.raycast.table import table_settings
     from pipeline.cache import load_or_build_cddt, load_or_build_range_table
 
     table = None
     cddt = None
+    coarse = None
     caster = ""
     if cfg.sensor_model == "beam":
         caster, _ = resolve_ray_caster(grid, cfg, scans.angle_increment_rad)
@@ -176,7 +178,9 @@ def prepare(
             cddt = load_or_build_cddt(
                 grid, n_angles, caster == "pcddt", cfg.occupied_threshold, cache_dir
             )
-    return prepare_map(grid, cfg, table, cddt, caster)
+        elif caster == "coarse":
+            coarse = coarse_for_scan(grid, cfg, scans.angle_increment_rad, scans.range_max_m)
+    return prepare_map(grid, cfg, table, cddt, caster, coarse)
 
 
 def _results_table(

@@ -6,9 +6,12 @@ poses (N, 3) ``x_m, y_m, theta_rad``, beam angles (B,) relative to theta -> floa
 Casters (``RAY_CASTERS``): ``"exact"`` (Amanatides & Woo 1987), ``"bresenham"`` (Bresenham
 1965), ``"marching"`` (sphere tracing, range_libc RayMarching), ``"table"`` (a
 :class:`~mcl.raycast.table.RangeTable` lookup), ``"cddt"`` / ``"pcddt"`` (the compressed
-directional distance transform, Walsh & Karaman 2018, and its pruned form).
-``"auto"`` (:func:`choose_caster`) picks the fastest caster whose map arrays fit a memory
-budget: the range table, else the PCDDT, else exact traversal.
+directional distance transform, Walsh & Karaman 2018, and its pruned form), ``"coarse"``
+(a :class:`~mcl.raycast.coarse_table.CoarseTable` of exact ranges from one sample per block
+of cells, read at the sample nearest each beam's line, corrected along the ray:
+:mod:`mcl.raycast.coarse_neighbours`). ``"auto"`` (:func:`choose_caster`) picks the fastest
+caster whose map arrays fit a memory budget: the range table, else the PCDDT, else exact
+traversal; it never picks the coarse table.
 """
 
 from __future__ import annotations
@@ -29,6 +32,12 @@ from mcl.raycast.cddt import (
     cddt_nbytes,
     estimate_cddt_nbytes,
 )
+from mcl.raycast.coarse_neighbours import (
+    cast_coarse_nbr_many,
+    coarse_nbr_args,
+    coarse_neighbour_rows,
+)
+from mcl.raycast.coarse_table import CoarseTable, build_coarse_table, coarse_block_for_budget
 from mcl.raycast.exact import cast_exact_many
 from mcl.raycast.marching import cast_marching_many
 from mcl.raycast.ray_map import RayMap, prepare_distance_map, prepare_ray_map
@@ -42,6 +51,7 @@ __all__ = [
     "RAY_CASTERS",
     "PreparedCaster",
     "RayCaster",
+    "build_coarse_for_budget",
     "choose_caster",
     "make_caster",
     "table_nbytes",
@@ -59,7 +69,7 @@ class RayCaster:
 
     name: str
     cast_many: Callable[..., NDArray[np.float32]]
-    map_kind: str  # "occupied" (RayMap.occupied), "distance" (metres field), "table", "cddt"
+    map_kind: str  # "occupied" (RayMap.occupied), "distance" (metres), "table", "cddt", "coarse"
     description: str
 
 
@@ -86,6 +96,11 @@ RAY_CASTERS: dict[str, RayCaster] = {
     "pcddt": RayCaster(
         "pcddt", cast_cddt_many, "cddt",
         "CDDT pruned of entries no ray from free space reaches first (Walsh & Karaman 2018)",
+    ),
+    "coarse": RayCaster(
+        "coarse", cast_coarse_nbr_many, "coarse",
+        "exact ranges from one sample per block of cells (the block size the memory budget "
+        "allows), read at the 3 x 3 blocks' sample nearest the beam, corrected along the ray",
     ),
 }  # fmt: skip
 CASTER_NAMES: tuple[str, ...] = (AUTO, *RAY_CASTERS)
@@ -128,6 +143,36 @@ def choose_caster(
     return "exact", (
         f"range table {table / 1e6:.0f} MB and PCDDT {pcddt / 1e6:.0f} MB > {budget_mb:g} MB budget"
     )
+
+
+def build_coarse_for_budget(
+    ray_map: RayMap, n_angles: int, max_range_m: float, budget_mb: float
+) -> tuple[CoarseTable, NDArray[np.int32]]:
+    """Return (CoarseTable, int32 (n_rows, 8) neighbour rows) at the smallest fitting block.
+
+    Every cell free on ``ray_map`` is tabled. For uint8 and for uint16 ranges, the block is
+    :func:`~mcl.raycast.coarse_table.coarse_block_for_budget`'s for ``budget_mb`` MB with the
+    neighbour rows; of the two, the one whose larger error scale (the block's side, or the
+    range step ``max_range_m / q_max``) is smaller is built, uint8 on a tie. ValueError when
+    no block size fits.
+    """
+    free = ray_map.occupied == 0
+    res = float(ray_map.resolution_m)
+    best: tuple[float, int, type[np.unsignedinteger[Any]]] | None = None
+    for dtype, q_max in ((np.uint8, 255), (np.uint16, 65535)):
+        k = coarse_block_for_budget(free, n_angles, float(budget_mb) * 1e6, dtype, neighbours=True)
+        if k is not None:
+            scale = max(k * res, float(max_range_m) / q_max)
+            if best is None or scale < best[0]:
+                best = (scale, k, dtype)
+    if best is None:
+        raise ValueError(
+            f"no coarse range table of this map at {n_angles} angles fits "
+            f"{budget_mb:g} MB: raise the memory budget (ray_caster_memory_mb)"
+        )
+    _, k, dtype = best
+    t = build_coarse_table(ray_map, free, n_angles, max_range_m, k, dtype)
+    return t, coarse_neighbour_rows(t, ray_map.occupied)
 
 
 @dataclass(frozen=True)
@@ -175,6 +220,8 @@ def make_caster(
     distance_m: NDArray[np.floating] | None = None,
     range_table: RangeTable | None = None,
     cddt: Cddt | None = None,
+    coarse_table: CoarseTable | None = None,
+    coarse_nbr_rows: NDArray[np.int32] | None = None,
     n_angles: int = 360,
     table_max_range_m: float = 81.91,
     memory_budget_mb: float = DEFAULT_MEMORY_BUDGET_MB,
@@ -185,8 +232,11 @@ def make_caster(
     needs a distance field (``distance_m`` or computed from the RayMap); ``"table"`` uses
     ``range_table`` when given (e.g. from ``pipeline.cache.load_or_build_range_table``), else
     builds one from ``grid`` with ``n_angles`` and ``table_max_range_m``; ``"cddt"`` /
-    ``"pcddt"`` use ``cddt`` when given, else build one with ``n_angles``. ``"auto"`` resolves
-    by :func:`choose_caster` on ``grid``'s free cells within ``memory_budget_mb``.
+    ``"pcddt"`` use ``cddt`` when given, else build one with ``n_angles``; ``"coarse"`` uses
+    ``coarse_table`` (and its ``coarse_nbr_rows``, else computed on the RayMap) when given,
+    else builds one with ``n_angles`` and ``table_max_range_m`` at the smallest block that fits
+    ``memory_budget_mb`` (:func:`build_coarse_for_budget`). ``"auto"`` resolves by
+    :func:`choose_caster` on ``grid``'s free cells within ``memory_budget_mb``.
     """
     if name not in CASTER_NAMES:
         raise ValueError(f"unknown ray caster {name!r}; choose one of {', '.join(CASTER_NAMES)}")
@@ -212,10 +262,20 @@ def make_caster(
             caster,
             (t.cell_index, t.ranges_cm, t.n_angles, t.resolution_m, t.origin_x_m, t.origin_y_m),
         )
+    if caster.map_kind == "coarse" and coarse_table is not None and coarse_nbr_rows is not None:
+        return PreparedCaster(caster, coarse_nbr_args(coarse_table, coarse_nbr_rows))
     if ray_map is None:
         if grid is None:
             raise ValueError(f"caster {name!r} needs a grid or prepared map arrays")
         ray_map = prepare_ray_map(grid, occupied_threshold)
+    if caster.map_kind == "coarse":
+        if coarse_table is None:
+            coarse_table, coarse_nbr_rows = build_coarse_for_budget(
+                ray_map, n_angles, table_max_range_m, memory_budget_mb
+            )
+        elif coarse_nbr_rows is None:
+            coarse_nbr_rows = coarse_neighbour_rows(coarse_table, ray_map.occupied)
+        return PreparedCaster(caster, coarse_nbr_args(coarse_table, coarse_nbr_rows))
     geometry = (ray_map.resolution_m, ray_map.origin_x_m, ray_map.origin_y_m)
     if caster.map_kind == "occupied":
         return PreparedCaster(caster, (ray_map.occupied, *geometry))

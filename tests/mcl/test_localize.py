@@ -1,4 +1,4 @@
-"""Running the laser filter: determinism, a real-log smoke run, the in-memory range table.
+"""Running the laser filter: determinism, a real-log smoke run, the tables built in memory.
 
 - Determinism: the same seed gives bit-identical results with 1 and 2 Numba threads, and with
   freshly compiled and cached kernels; the runs are subprocesses with NUMBA_NUM_THREADS=1 / 2
@@ -20,9 +20,10 @@ import pytest
 
 from mcl.config import FilterConfig
 from mcl.initialization import init_uniform_free
-from mcl.localize import geometry_of, make_sensor, prepare_map, run_filter
+from mcl.localize import coarse_for_scan, geometry_of, make_sensor, prepare_map, run_filter
 from mcl.raycast.table import RangeTable
 from mcl.run import RunResult
+from mcl.sensors.beam_model import BeamModel
 from mcl.types import Scan
 from tests.mcl.conftest import (
     WEAN_N_ANGLES,
@@ -256,3 +257,26 @@ def test_the_table_caster_without_a_table_builds_the_cached_one(
         a = cached.log_likelihood(p, scan, converged)
         b = built.log_likelihood(p, scan, converged)
         assert a.tobytes() == b.tobytes()
+
+
+def test_the_coarse_caster_tracks_the_room_drive() -> None:
+    """ray_caster = "coarse" builds its table for the scans and tracks; a prepared one is equal."""
+    _, s, truth = room_drive_filter("refined", refine=True)
+    cfg = replace(
+        FilterConfig(),
+        n_particles=300,
+        ray_caster="coarse",
+        kld=replace(FilterConfig().kld, enabled=False),
+    )
+    grid = room_grid()
+    pm = prepare_map(grid, cfg)
+    sensor = make_sensor(pm, cfg, geometry_of(s))
+    assert isinstance(sensor, BeamModel) and sensor.caster is not None
+    assert sensor.caster.name == "coarse"
+    start = {"initial_pose": truth[0], "initial_cov": np.diag([0.05**2, 0.05**2, 0.05**2])}
+    built = run_filter(s, pm, cfg, 3, smooth=False, **start)
+    err = np.hypot(*(built.pose[:, :2] - truth[:, :2]).T)
+    assert err.max() < 0.25, err.max()
+    coarse = coarse_for_scan(grid, cfg, s.angle_increment_rad, s.range_max_m)
+    given = run_filter(s, prepare_map(grid, cfg, coarse=coarse), cfg, 3, smooth=False, **start)
+    assert given.pose.tobytes() == built.pose.tobytes()

@@ -73,3 +73,15 @@ def test_particle_memory_alone(monkeypatch: pytest.MonkeyPatch) -> None:
     check_particle_memory(2000)
     with pytest.raises(ResourceError, match="10000000 particles"):
         check_particle_memory(10**7)
+
+
+def test_the_coarse_table_estimate_is_its_one_cell_size_capped_by_the_budget() -> None:
+    from mcl.raycast.coarse_table import coarse_table_nbytes
+
+    cfg = dataclasses.replace(FilterConfig(), ray_caster="coarse")
+    est = estimate_memory(cfg, _grid(), _scans(12.0))  # at most one row per cell, uint16
+    assert est.range_table == coarse_table_nbytes(5000, 360, (100, 50), np.uint16, True)
+    tight = estimate_memory(
+        dataclasses.replace(cfg, ray_caster_memory_mb=0.5), _grid(), _scans(12.0)
+    )
+    assert tight.range_table == 500_000

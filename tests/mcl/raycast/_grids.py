@@ -22,10 +22,11 @@ MAX_R = 5.0
 # Absolute tolerance (m) against the hand-computed exact range, per caster. Starts are cell
 # centres and angles are table bins, so the table is exact up to its centimetre rounding;
 # "auto" picks the table on a grid this small. The CDDTs snap the start across the ray to
-# its row's centre line (half a cell).
+# its row's centre line (half a cell). The coarse table's blocks are single cells on a grid
+# this small (its sample is the start), its uint8 ranges in steps of MAX_R / 255.
 HAND_TOL = {
     "exact": 1e-9, "table": 0.005 + 1e-6, "bresenham": 0.1, "marching": 0.1, "cddt": 0.05,
-    "pcddt": 0.05, "auto": 0.005 + 1e-6,
+    "pcddt": 0.05, "coarse": MAX_R / 255 / 2 + 1e-6, "auto": 0.005 + 1e-6,
 }  # fmt: skip
 
 

@@ -7,15 +7,24 @@ import math
 import numpy as np
 import pytest
 
+from mcl.raycast.coarse_table import build_coarse_table, coarse_block_for_budget
 from mcl.raycast.ray_map import prepare_ray_map
-from mcl.raycast.registry import CASTER_NAMES, RAY_CASTERS, PreparedCaster, make_caster
+from mcl.raycast.registry import (
+    CASTER_NAMES,
+    RAY_CASTERS,
+    PreparedCaster,
+    build_coarse_for_budget,
+    make_caster,
+)
 from mcl.raycast.table import build_range_table
 from mcl.types import OccupancyGrid
 from tests.mcl.raycast._grids import HAND_CASES, HAND_TOL, MAX_R, hand_grid, random_grid
 
 
 def test_registry_names_and_tolerances() -> None:
-    assert set(RAY_CASTERS) == {"exact", "bresenham", "marching", "table", "cddt", "pcddt"}
+    assert set(RAY_CASTERS) == {
+        "exact", "bresenham", "marching", "table", "cddt", "pcddt", "coarse",
+    }  # fmt: skip
     assert CASTER_NAMES == ("auto", *RAY_CASTERS)
     assert set(HAND_TOL) == set(CASTER_NAMES)
     for name, caster in RAY_CASTERS.items():
@@ -61,6 +70,7 @@ WEAN_BOUNDS = {  # name: (min share within 0.1 m, max p99 abs error m)
     "bresenham": (0.78, 3.0),
     "cddt": (0.78, 6.0),
     "pcddt": (0.78, 6.0),
+    "coarse": (0.82, 3.0),
     "auto": (0.82, 3.0),
 }
 
@@ -78,10 +88,11 @@ def test_casters_agree_with_exact_on_wean(wean: OccupancyGrid) -> None:
     sub = np.zeros_like(free)
     sub[fx[k], fy[k]] = True
     table = build_range_table(rm, sub, 360, 81.91)
+    coarse = build_coarse_table(rm, sub, 360, 81.91, 1, np.uint16)  # 81.91 m / 255 > 0.1 m
     ref = make_caster("exact", ray_map=rm).cast_many(poses, beams, 81.83)
     assert ref.shape == (600, 180) and (ref > 0).all() and (ref <= np.float32(81.83)).all()
     for name in CASTER_NAMES:
-        c = make_caster(name, ray_map=rm, range_table=table)
+        c = make_caster(name, ray_map=rm, range_table=table, coarse_table=coarse)
         got = c.cast_many(poses, beams, 81.83)
         err = np.abs(got.astype(np.float64) - ref)
         share, p99 = float(np.mean(err <= 0.1 + 1e-6)), float(np.quantile(err, 0.99))
@@ -157,3 +168,38 @@ def test_poses_far_off_or_not_finite_see_no_obstacle(name: str) -> None:
     out = caster.cast_many(poses, np.array([0.0, 1.0]), 5.0)
     assert out.shape == (4, 2) and np.all(out[1:] == 5.0)
     np.testing.assert_array_equal(out[0], caster.cast_many(poses[:1], np.array([0.0, 1.0]), 5.0)[0])
+
+
+def test_the_coarse_caster_takes_the_smallest_block_that_fits_the_budget() -> None:
+    """The coarse table's block grows as the budget shrinks; its ranges stay within cells."""
+    occ = np.zeros((60, 50))
+    occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = 1.0
+    occ[20:24, 10:40] = occ[35:50, 30:33] = 1.0
+    grid = OccupancyGrid(occ, np.zeros(occ.shape, dtype=bool), 0.1)
+    rm = prepare_ray_map(grid)
+    free = rm.occupied == 0
+    rng = np.random.default_rng(16)
+    fx, fy = np.nonzero(free)
+    k = rng.integers(0, fx.size, 300)
+    poses = np.stack([(fx[k] + rng.random(k.size)) * 0.1, (fy[k] + rng.random(k.size)) * 0.1,
+                      rng.uniform(-math.pi, math.pi, k.size)], 1)  # fmt: skip
+    beams = np.deg2rad(np.arange(-90.0, 90.0, 2.0))
+    ref = make_caster("exact", ray_map=rm).cast_many(poses, beams, 5.0).astype(np.float64)
+    full = build_coarse_for_budget(rm, 180, 5.0, 256.0)[0]
+    assert full.block_cells == 1
+    for block in (2, 3):
+        budget_mb = (full.nbytes + 32 * full.n_rows) / 1e6 / block**2 * 1.5
+        t, nbr = build_coarse_for_budget(rm, 180, 5.0, budget_mb)
+        assert t.block_cells == coarse_block_for_budget(free, 180, budget_mb * 1e6, np.uint8,
+                                                        neighbours=True)  # fmt: skip
+        assert 1 < t.block_cells <= block + 1 and t.nbytes + nbr.nbytes <= budget_mb * 1e6
+        built = make_caster("coarse", grid, n_angles=180, table_max_range_m=5.0,
+                            memory_budget_mb=budget_mb)  # fmt: skip
+        given = make_caster("coarse", coarse_table=t, coarse_nbr_rows=nbr)
+        got = built.cast_many(poses, beams, 5.0)
+        assert got.tobytes() == given.cast_many(poses, beams, 5.0).tobytes()
+        err = np.abs(got - ref)
+        assert np.mean(err <= 0.1 + 1e-6) >= 0.85, t.block_cells
+        assert np.median(err) <= 0.05 and np.quantile(err, 0.95) <= t.block_cells * 0.1
+    with pytest.raises(ValueError, match="no coarse range table"):
+        make_caster("coarse", grid, n_angles=180, table_max_range_m=5.0, memory_budget_mb=0.01)
