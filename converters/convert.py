@@ -16,6 +16,7 @@ from converters.errors import InputError
 from converters.maps import load_map, read_map
 from converters.mcap_reader import McapLog, read_mcap
 from converters.mcap_writer import write_mcap, write_sequences_mcap
+from mcl.types import OccupancyGrid
 
 if TYPE_CHECKING:
     from converters.bag_reader import BagOptions
@@ -70,7 +71,8 @@ def convert_log(
     check_output_paths(
         {"-o": out_path}, (log_path, Path(map_path) if map_path is not None else None)
     )
-    grid = read_map(map_path) if map_path is not None else None
+    read = load_map(map_path) if map_path is not None else None
+    grid = read.grid if read is not None else None
     summary = summarize_log(log_path, skip_bad_lines=skip_bad_lines)
     _check_summary(log_path, summary)
     laser_offset = summary.constant_laser_offset()
@@ -97,6 +99,7 @@ def convert_log(
         seconds=time.perf_counter() - start,
         size_bytes=out_path.stat().st_size,
         laser_offset=laser_offset,
+        warnings=read.warnings if read is not None else (),
     )
 
 
@@ -127,22 +130,12 @@ def convert_bag(
     The MCAP holds what the filter reads: the scans (beams in increasing angle, REP 117
     readings resolved), odometry, each scan's odometry pose and laser pose on /tf, and the map.
     """
-    from converters.bag_reader import BagOptions, read_bag
-
     start = time.perf_counter()
     bag_path, out_path = Path(bag_path), Path(out_path)
     check_output_paths(
         {"-o": out_path}, (bag_path, Path(map_path) if map_path is not None else None)
     )
-    options = options if options is not None else BagOptions()
-    if map_path is not None:  # the bag's own /map is not read
-        options = dataclasses.replace(options, map_topic=None)
-    log = read_bag(bag_path, options)
-    warnings = log.warnings
-    grid = log.grid
-    if map_path is not None:
-        read = load_map(map_path)
-        grid, warnings = read.grid, (*read.warnings, *warnings)
+    log, grid, warnings = read_bag_with_map(bag_path, map_path, options)
     with atomic_path(out_path) as tmp, tmp.open("wb") as out:
         written = write_sequences_mcap(
             out, log.scans, log.odometry, grid,
@@ -159,5 +152,27 @@ def convert_bag(
         n_skipped=0,
         seconds=time.perf_counter() - start,
         size_bytes=out_path.stat().st_size,
-        warnings=tuple(warnings),
+        warnings=warnings,
     )
+
+
+def read_bag_with_map(
+    bag_path: str | os.PathLike[str],
+    map_path: str | os.PathLike[str] | None,
+    options: BagOptions | None = None,
+) -> tuple[McapLog, OccupancyGrid | None, tuple[str, ...]]:
+    """Return a bag's log, its map and the warnings of both (the map's first).
+
+    The map is ``map_path`` when given (the bag's own /map is then not read), else the
+    bag's /map (None without one).
+    """
+    from converters.bag_reader import BagOptions, read_bag
+
+    options = options if options is not None else BagOptions()
+    if map_path is not None:
+        options = dataclasses.replace(options, map_topic=None)
+    log = read_bag(bag_path, options)
+    if map_path is None:
+        return log, log.grid, log.warnings
+    read = load_map(map_path)
+    return log, read.grid, (*read.warnings, *log.warnings)

@@ -8,7 +8,6 @@ result.
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -140,13 +139,6 @@ def check_no_bag_options(topics: BagOptions) -> None:
             raise InputError(flag, "applies to ROS bags only, not to course logs")
 
 
-def _map_warnings(map_path: Path) -> tuple[str, ...]:
-    """Return the warnings of reading the map at ``map_path``."""
-    from converters.maps import load_map
-
-    return load_map(map_path).warnings
-
-
 def load_input(
     spec: str, map_path: Path | None, workdir: Path, topics: BagOptions | None = None
 ) -> LoadedInput:
@@ -159,7 +151,7 @@ def load_input(
     so that a course log and its MCAP give the same run.
     """
     from converters.bag_reader import read_bag
-    from converters.convert import convert_log
+    from converters.convert import convert_log, read_bag_with_map
 
     start = time.perf_counter()
     topics = topics if topics is not None else BagOptions()
@@ -168,27 +160,17 @@ def load_input(
     if kind not in ("bundled", "course_log"):
         if map_path is not None and not map_path.is_file():
             raise InputError(map_path, "no such map file")
-        read_map_topic = map_path is None and topics.map_topic is not None
-        options = topics if read_map_topic else dataclasses.replace(topics, map_topic=None)
-        log = read_bag(path, options)
-        warnings = log.warnings
-        if map_path is not None:
-            from converters.maps import load_map
-
-            read = load_map(map_path)
-            grid, warnings = read.grid, (*read.warnings, *warnings)
-        elif log.grid is not None:
-            grid = log.grid
-        else:
+        log, bag_grid, warnings = read_bag_with_map(path, map_path, topics)
+        if bag_grid is None:
             raise InputError(path, "the bag has no /map topic; give the map with --map")
+        grid = bag_grid
         source, mcap_path = path, (path if kind == "mcap" else None)
     else:
         check_no_bag_options(topics)
         source = resolve_log(spec)
         log_path, map_file = resolve_log_and_map(spec, map_path)
-        warnings = _map_warnings(map_file) if map_file.suffix.lower() in (".yaml", ".yml") else ()
         mcap_path = workdir / f"{input_stem(log_path)}.mcap"
-        convert_log(log_path, map_file, mcap_path)
+        warnings = convert_log(log_path, map_file, mcap_path).warnings
         try:
             log = read_bag(mcap_path, BagOptions(require_map=True))
         except InputError as exc:  # name the user's log, not the temporary conversion
