@@ -2,8 +2,10 @@
 
 Run through ``bench_raycast.py --large`` (or ``--no-wean --large`` for this part alone). The
 map is the Wean map upsampled to 0.03 m (nearest cell) and cropped to the bounding box of its
-known cells. Poses are uniform in free cells with uniform headings; 180 beams at 1 degree;
-721 angle bins (a 0.5 degree laser's table layout) and a 12 m range.
+known cells; 721 angle bins (a 0.5 degree laser's table layout) and a 12 m range. Poses are
+where the filter asks: the laser, 0.25 m ahead of particles uniform in the cells a particle
+can live in (P(occupied) below ``init_max_occupancy``), with uniform headings; 180 beams at 1
+degree. The "auto" caster is the one ``pipeline.run.prepare`` prepares for such a laser.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ RANGE_LIBC_SRC = REPO.parent / "shared" / "vendor" / "range_libc"
 RES_M = 0.03
 N_ANGLES = 721
 MAX_RANGE_M = 12.0
+LASER_X_M = 0.25  # the laser's offset ahead of the robot's centre (Wean's)
 
 
 def large_wean() -> OccupancyGrid:
@@ -88,7 +91,14 @@ def _rss_mb() -> tuple[float, float]:
     return got["VmRSS"], got["VmHWM"]
 
 
-def ready_times(grid: OccupancyGrid) -> None:
+def _scans() -> Any:
+    """Return the scan layout ``prepare`` reads: 0.5 degree bins, 12 m, the laser's offset."""
+    inc = 2.0 * math.pi / N_ANGLES
+    offset = np.array([[LASER_X_M, 0.0, 0.0]])
+    return SimpleNamespace(angle_increment_rad=inc, range_max_m=MAX_RANGE_M, laser_offset=offset)
+
+
+def ready_times(grid: OccupancyGrid) -> Any:
     """Time ``pipeline.run.prepare`` + the sensor from an empty cache, then from the cache."""
     from mcl.config import FilterConfig
     from mcl.localize import make_sensor
@@ -98,7 +108,7 @@ def ready_times(grid: OccupancyGrid) -> None:
 
     cfg = FilterConfig()
     inc = 2.0 * math.pi / N_ANGLES
-    scans: Any = SimpleNamespace(angle_increment_rad=inc, range_max_m=MAX_RANGE_M)
+    scans = _scans()
     geometry = ScanGeometry(-math.pi / 2, inc, 361, MAX_RANGE_M)
     with tempfile.TemporaryDirectory() as d:
         rss0, _ = _rss_mb()
@@ -107,8 +117,11 @@ def ready_times(grid: OccupancyGrid) -> None:
             pm = prepare(grid, scans, cfg, Path(d))
             sensor = make_sensor(pm, cfg, geometry)
             dt = time.perf_counter() - t0
-            cddt = pm.cddt
-            size = cddt.nbytes / 1e6 if cddt is not None else float("nan")
+            size = float("nan")
+            if pm.cddt is not None:
+                size = pm.cddt.nbytes / 1e6
+            elif pm.coarse is not None:
+                size = (pm.coarse[0].nbytes + pm.coarse[1].nbytes) / 1e6
             rss, peak = _rss_mb()
             budget = cfg.ray_caster_memory_mb
             print(f"ready to localize ({label}): {dt:.2f} s, ray caster {pm.ray_caster} "
@@ -117,10 +130,14 @@ def ready_times(grid: OccupancyGrid) -> None:
             del sensor
         for e in list_entries(Path(d)):
             print(f"cache entry {e.kind}: {e.nbytes / 1e6:.1f} MB")
+    return pm
 
 
 def run(n_poses: int, repeats: int, range_libc_spec: str) -> None:
     """Print the large-map results."""
+    from mcl.config import FilterConfig
+    from mcl.geometry import laser_poses
+    from mcl.localize import laser_cells
     from mcl.raycast.cddt import build_cddt, edge_cells
     from mcl.raycast.ray_map import prepare_ray_map
     from mcl.raycast.registry import make_caster, table_nbytes
@@ -128,22 +145,27 @@ def run(n_poses: int, repeats: int, range_libc_spec: str) -> None:
     rl = range_libc(range_libc_spec)
     grid = large_wean()
     rm = prepare_ray_map(grid)
-    free = grid.free_mask(0.35)
-    fx, fy = np.nonzero(free)
+    cfg = FilterConfig()
+    n_free = int(grid.free_mask(0.35).sum())
+    rows = laser_cells(grid, cfg, LASER_X_M)
     print(f"\n## large map: Wean at {RES_M} m, {grid.shape[0]} x {grid.shape[1]} = "
-          f"{grid.shape[0] * grid.shape[1] / 1e6:.2f} M cells, {fx.size / 1e6:.2f} M free, "
+          f"{grid.shape[0] * grid.shape[1] / 1e6:.2f} M cells, {n_free / 1e6:.2f} M free, "
           f"{int(edge_cells(rm.occupied).sum())} boundary obstacle cells; {N_ANGLES} angle "
           f"bins, {MAX_RANGE_M} m range")  # fmt: skip
-    print(f"range table would be {table_nbytes(fx.size, N_ANGLES, grid.shape) / 1e6:.0f} MB: "
-          "not built (over the budget)")  # fmt: skip
-    ready_times(grid)
+    n_rows = int(rows.sum())
+    print(f"cells a laser {LASER_X_M} m ahead of a particle can be in: {n_rows / 1e6:.2f} M; "
+          f"their range table would be {table_nbytes(n_rows, N_ANGLES, grid.shape) / 1e6:.0f} "
+          "MB: not built (over the budget)")  # fmt: skip
+    pm = ready_times(grid)
 
     rng = np.random.default_rng(0)
-    k = rng.integers(0, fx.size, n_poses)
-    poses = np.stack(
-        [(fx[k] + rng.random(k.size)) * RES_M, (fy[k] + rng.random(k.size)) * RES_M,
+    lx, ly = np.nonzero(grid.free_mask(cfg.init_max_occupancy))
+    k = rng.integers(0, lx.size, n_poses)
+    robots = np.stack(
+        [(lx[k] + rng.random(k.size)) * RES_M, (ly[k] + rng.random(k.size)) * RES_M,
          rng.uniform(-math.pi, math.pi, k.size)], axis=1,
     )  # fmt: skip
+    poses = laser_poses(robots, np.array([LASER_X_M, 0.0, 0.0]))
     beams = np.deg2rad(np.arange(-90.0, 90.0, 1.0))
     n_rays = poses.shape[0] * beams.shape[0]
     threads = C.thread_counts([1, 2])
@@ -163,7 +185,12 @@ def run(n_poses: int, repeats: int, range_libc_spec: str) -> None:
         times = ", ".join(f"{v:.2f} s at {t} thr" for t, v in builds[name].items())
         print(f"{name} build: {times}; {s.nbytes / 1e6:.1f} MB ({s.z_q.size / 1e6:.1f} M entries)")
 
-    casters: dict[str, Any] = {
+    casters: dict[str, Any] = {}
+    if pm.coarse is not None:
+        casters[f"{pm.ray_caster} (auto)"] = make_caster(
+            "coarse", coarse_table=pm.coarse[0], coarse_nbr_rows=pm.coarse[1]
+        )
+    casters |= {
         "exact": make_caster("exact", ray_map=rm),
         "cddt": make_caster("cddt", cddt=structs["cddt"]),
         "pcddt": make_caster("pcddt", cddt=structs["pcddt"]),
@@ -189,7 +216,7 @@ def run(n_poses: int, repeats: int, range_libc_spec: str) -> None:
     hot = poses.copy()
     hot[:, :2] = poses[0, :2] + rng.normal(0.0, 0.05, (n_poses, 2))
     hot[:, 2] = poses[0, 2] + rng.normal(0.0, 0.02, n_poses)
-    for name in ("pcddt", "exact"):
+    for name in [n for n in casters if n in ("pcddt", "exact") or n.endswith("(auto)")]:
         c = casters[name]
         got = []
         for t in threads:

@@ -47,10 +47,15 @@ class FilterConfig:
         '"table", "cddt", "pcddt", "coarse". "table" looks ranges up in a precomputed range '
         'table (fastest); "cddt"/"pcddt" search a compressed directional distance transform '
         '(small on large maps); "coarse" looks up ranges tabled at one point per block of '
-        "cells, the smallest block that fits ray_caster_memory_mb (built for each run); "
-        '"auto" picks the range table if it fits ray_caster_memory_mb, else the PCDDT, else '
-        "exact.",
+        "cells (coarse_block_m); the tables hold rows only for the cells a laser can be in. "
+        '"auto" picks the range table if it fits ray_caster_memory_mb, else the coarse '
+        "table, else the PCDDT, else exact.",
         source="Walsh and Karaman 2018 (CDDT, lookup table)",
+    )  # fmt: skip
+    coarse_block_m: float = param(
+        0.12, 'Side of the "coarse" table\'s blocks, rounded to whole map cells (at least '
+        "one); up to twice as large where the table would not fit ray_caster_memory_mb.",
+        unit="m, > 0", source="Walsh and Karaman 2018 (lookup table discretization)",
     )  # fmt: skip
     ray_caster_memory_mb: float = param(
         DEFAULT_MEMORY_BUDGET_MB,
@@ -126,6 +131,8 @@ class FilterConfig:
             raise ValueError(f"unknown ray caster {self.ray_caster!r}; known: {list(CASTER_NAMES)}")
         if not 0.0 < self.ray_caster_memory_mb < float("inf"):
             raise ValueError(f"ray_caster_memory_mb must be > 0, got {self.ray_caster_memory_mb}")
+        if not 0.0 < self.coarse_block_m < float("inf"):
+            raise ValueError(f"coarse_block_m must be > 0, got {self.coarse_block_m}")
         _check_ratio("resample_ess_fraction", self.resample_ess_fraction)
         _check_ratio("adaptive_tempering_ess_ratio", self.adaptive_tempering_ess_ratio)
         for name in ("occupied_threshold", "init_max_occupancy"):

@@ -31,7 +31,7 @@ from mcl.raycast.registry import (
     make_caster,
     table_nbytes,
 )
-from mcl.raycast.table import RangeTable, range_table_for_scan, table_settings
+from mcl.raycast.table import RangeTable, build_range_table, table_settings
 from mcl.run import RunResult, StepCallback, run_steps
 from mcl.sensors.beam_model import Admissible, BeamModel
 from mcl.sensors.likelihood_field import LikelihoodFieldModel
@@ -41,8 +41,11 @@ from mcl.types import F64, OccupancyGrid, Scan, ScanSequence
 
 __all__ = [
     "PreparedMap",
+    "coarse_blocks",
     "coarse_for_scan",
     "geometry_of",
+    "laser_cells",
+    "laser_reach_m",
     "make_sensor",
     "prepare_map",
     "resolve_ray_caster",
@@ -62,21 +65,58 @@ class PreparedMap:
     cddt: Cddt | None = None
     ray_caster: str = ""  # the caster "auto" resolved to ("": resolved when the sensor is made)
     coarse: tuple[CoarseTable, NDArray[np.int32]] | None = None  # table, its neighbour rows
+    laser_reach_m: float | None = None  # tables hold rows within this of a particle (None: all)
+
+
+def laser_reach_m(scans: ScanSequence) -> float:
+    """Return the largest distance (m) of the laser from the robot's centre over the scans."""
+    off = scans.laser_offset
+    return float(np.hypot(off[:, 0], off[:, 1]).max()) if len(off) else 0.0
+
+
+def laser_cells(
+    grid: OccupancyGrid, config: FilterConfig, laser_reach_m: float | None
+) -> NDArray[np.bool_]:
+    """Return bool (nx, ny): the free cells a laser can occupy, the rows of a range table.
+
+    A laser ``laser_reach_m`` from the centre of a particle that lives (in a cell with
+    P(occupied) below ``init_max_occupancy``; elsewhere the sensor model scores its floor)
+    lies in a free cell whose centre is within ``laser_reach_m`` + 1.5 cells of the centre of
+    such a cell (Felzenszwalb & Huttenlocher 2012 distance transform). None: every free cell.
+    """
+    free = grid.free_mask(config.occupied_threshold)
+    if laser_reach_m is None:
+        return free
+    live = grid.free_mask(min(config.init_max_occupancy, config.occupied_threshold))
+    dist = distance_transform_m(np.ascontiguousarray(live, dtype=np.uint8), grid.resolution_m)
+    out: NDArray[np.bool_] = free & (dist <= float(laser_reach_m) + 1.5 * grid.resolution_m)
+    return out
+
+
+def coarse_blocks(grid: OccupancyGrid, config: FilterConfig) -> tuple[int, int]:
+    """Return the coarse table's (smallest, largest) block side in cells for ``grid``."""
+    k = max(1, round(config.coarse_block_m / grid.resolution_m))
+    return k, 2 * k
 
 
 def resolve_ray_caster(
-    grid: OccupancyGrid, config: FilterConfig, angle_increment_rad: float
+    grid: OccupancyGrid,
+    config: FilterConfig,
+    angle_increment_rad: float,
+    range_max_m: float,
+    laser_reach_m: float | None = None,
 ) -> tuple[str, str]:
     """Return (caster name, reason): ``config.ray_caster``, or what "auto" picks for the map.
 
     "auto" (mcl.raycast.registry.choose_caster): the range table of the scan layout if it
-    fits ``config.ray_caster_memory_mb``, else the PCDDT, else exact traversal. A configured
-    "table" that does not fit the budget raises ValueError (it is never built).
+    fits ``config.ray_caster_memory_mb``, else the coarse table (``coarse_blocks``), else the
+    PCDDT, else exact traversal; tables over ``laser_cells(grid, config, laser_reach_m)``. A
+    configured "table" that does not fit the budget raises ValueError (it is never built).
     """
-    n_angles, _ = table_settings(angle_increment_rad, 1.0)
-    n_free = int(np.count_nonzero(grid.free_mask(config.occupied_threshold)))
+    n_angles, max_range_m = table_settings(angle_increment_rad, range_max_m)
+    rows = laser_cells(grid, config, laser_reach_m)
     if config.ray_caster == "table":
-        nbytes = table_nbytes(n_free, n_angles, grid.occupancy.shape)
+        nbytes = table_nbytes(int(np.count_nonzero(rows)), n_angles, grid.occupancy.shape)
         if nbytes > config.ray_caster_memory_mb * 1e6:
             raise ValueError(
                 f"the range table of this map would take {nbytes / 1e6:.0f} MB, more than "
@@ -86,20 +126,31 @@ def resolve_ray_caster(
     if config.ray_caster != AUTO:
         return config.ray_caster, "configured"
     occupied = np.ascontiguousarray(grid.occupied_mask(config.occupied_threshold), np.uint8)
-    return choose_caster(occupied, n_free, n_angles, config.ray_caster_memory_mb)
+    return choose_caster(
+        occupied, rows, n_angles, max_range_m, grid.resolution_m, config.ray_caster_memory_mb,
+        coarse_blocks(grid, config),
+    )  # fmt: skip
 
 
 def coarse_for_scan(
-    grid: OccupancyGrid, config: FilterConfig, angle_increment_rad: float, range_max_m: float
+    grid: OccupancyGrid,
+    config: FilterConfig,
+    angle_increment_rad: float,
+    range_max_m: float,
+    laser_reach_m: float | None = None,
 ) -> tuple[CoarseTable, NDArray[np.int32]]:
     """Return the "coarse" caster's table and int32 (n_rows, 8) neighbour rows for a scan layout.
 
-    Built in memory at the scan layout's angle bins and range (``table_settings``), at the
-    smallest block that fits ``config.ray_caster_memory_mb``; ValueError if none does.
+    Built in memory at the scan layout's angle bins and range (``table_settings``) over
+    ``laser_cells(grid, config, laser_reach_m)``, at the smallest block of
+    ``coarse_blocks`` that fits ``config.ray_caster_memory_mb``; ValueError if none does.
     """
     n_angles, max_range_m = table_settings(angle_increment_rad, range_max_m)
     ray_map = prepare_ray_map(grid, config.occupied_threshold)
-    return build_coarse_for_budget(ray_map, n_angles, max_range_m, config.ray_caster_memory_mb)
+    return build_coarse_for_budget(
+        ray_map, n_angles, max_range_m, config.ray_caster_memory_mb,
+        laser_cells(grid, config, laser_reach_m), coarse_blocks(grid, config),
+    )  # fmt: skip
 
 
 def prepare_map(
@@ -109,6 +160,7 @@ def prepare_map(
     cddt: Cddt | None = None,
     ray_caster: str = "",
     coarse: tuple[CoarseTable, NDArray[np.int32]] | None = None,
+    laser_reach_m: float | None = None,
 ) -> PreparedMap:
     """Return the free space, obstacle distance map and (given) range table for ``grid``.
 
@@ -117,6 +169,8 @@ def prepare_map(
     ``ray_caster``: the caster "auto" resolved to, when the caller resolved it ("" or
     "auto": ``make_sensor`` resolves it with the config's budget). ``coarse``: the "coarse"
     caster's table and neighbour rows (``coarse_for_scan``; else built with the sensor).
+    ``laser_reach_m``: tables built with the sensor hold rows for ``laser_cells`` only (None:
+    every free cell).
     """
     ray_map = prepare_ray_map(grid, config.occupied_threshold)
     dist = distance_transform_m(ray_map.occupied, grid.resolution_m)
@@ -130,14 +184,16 @@ def prepare_map(
         np.ascontiguousarray(grid.free_mask(max_occ), dtype=np.uint8), grid.resolution_m,
         grid.origin_x_m, grid.origin_y_m,
     )  # fmt: skip
-    return PreparedMap(grid, free, agreement, admissible, range_table, cddt, ray_caster, coarse)
+    return PreparedMap(
+        grid, free, agreement, admissible, range_table, cddt, ray_caster, coarse, laser_reach_m
+    )
 
 
 def make_sensor(pm: PreparedMap, config: FilterConfig, geometry: ScanGeometry) -> SensorModel:
     """Return the configured sensor model bound to the map.
 
     The "table" ray caster uses the prepared range table, or builds one in memory for the
-    scan layout (mcl.raycast.table.range_table_for_scan) when the map has none; likewise
+    scan layout over ``laser_cells`` (``table_settings``) when the map has none; likewise
     "cddt" / "pcddt" with the prepared CDDT, "coarse" with the prepared coarse table
     (``coarse_for_scan``). "auto" resolves as ``resolve_ray_caster``.
     """
@@ -148,14 +204,23 @@ def make_sensor(pm: PreparedMap, config: FilterConfig, geometry: ScanGeometry) -
             name = (
                 "table"
                 if given_table  # a table in hand is used, whatever it would cost to build
-                else resolve_ray_caster(pm.grid, config, geometry.angle_increment_rad)[0]
+                else resolve_ray_caster(
+                    pm.grid,
+                    config,
+                    geometry.angle_increment_rad,
+                    geometry.range_max_m,
+                    pm.laser_reach_m,
+                )[0]
             )
         if name == "table":
             table = pm.range_table
             if table is None:
-                table = range_table_for_scan(
-                    pm.grid, geometry.angle_increment_rad, geometry.range_max_m,
-                    config.occupied_threshold,
+                n_angles, max_range_m = table_settings(
+                    geometry.angle_increment_rad, geometry.range_max_m
+                )
+                table = build_range_table(
+                    prepare_ray_map(pm.grid, config.occupied_threshold),
+                    laser_cells(pm.grid, config, pm.laser_reach_m), n_angles, max_range_m,
                 )  # fmt: skip
             return BeamModel(config.beam, geometry, pm.admissible, range_table=table)
         if name in ("cddt", "pcddt"):
@@ -168,7 +233,11 @@ def make_sensor(pm: PreparedMap, config: FilterConfig, geometry: ScanGeometry) -
             return BeamModel(config.beam, geometry, pm.admissible, caster=caster)
         if name == "coarse":
             coarse = pm.coarse or coarse_for_scan(
-                pm.grid, config, geometry.angle_increment_rad, geometry.range_max_m
+                pm.grid,
+                config,
+                geometry.angle_increment_rad,
+                geometry.range_max_m,
+                pm.laser_reach_m,
             )
             caster = make_caster(name, coarse_table=coarse[0], coarse_nbr_rows=coarse[1])
             return BeamModel(config.beam, geometry, pm.admissible, caster=caster)

@@ -1,6 +1,7 @@
-"""Bounded on-disk cache of prepared ray-casting maps: range tables and (P)CDDTs.
+"""Bounded on-disk cache of prepared ray-casting maps: range tables, coarse tables, (P)CDDTs.
 
-Layout: ``<cache_dir>/<kind>-<key>/`` (kind ``range_table``, ``cddt`` or ``pcddt``) holding
+Layout: ``<cache_dir>/<kind>-<key>/`` (kind ``range_table``, ``coarse``, ``cddt`` or
+``pcddt``) holding
 one ``.npy`` per array and ``meta.json`` (parameters, shapes, dtypes, CRC-32 of each array).
 An entry is written into a temporary sibling folder and renamed into place (atomic on one
 file system), so readers never see a partial entry; an entry that fails to load or validate
@@ -25,8 +26,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from mcl.raycast.cddt import Cddt, build_cddt
+from mcl.raycast.coarse_table import CoarseTable
 from mcl.raycast.ray_map import prepare_ray_map
 from mcl.raycast.table import RangeTable, build_range_table
 from mcl.types import OccupancyGrid
@@ -38,19 +41,22 @@ __all__ = [
     "cache_max_bytes",
     "cddt_key",
     "clear_cache",
+    "coarse_key",
     "default_cache_dir",
     "list_entries",
     "load_or_build_cddt",
+    "load_or_build_coarse",
     "load_or_build_range_table",
     "range_table_key",
 ]
 
 FORMAT_VERSION = 1  # bump when the table's semantics or the files' layout change
 CDDT_FORMAT_VERSION = 1  # bump when the CDDT's semantics or the files' layout change
+COARSE_FORMAT_VERSION = 1  # bump when the coarse table's semantics or files change
 DEFAULT_MAX_MB = 2048.0
 _ENV = "MCL_CACHE_DIR"
 _ENV_MAX = "MCL_CACHE_MAX_MB"
-_KINDS = ("range_table", "cddt", "pcddt")
+_KINDS = ("range_table", "coarse", "cddt", "pcddt")
 _LOAD_ERRORS = (OSError, ValueError, KeyError, TypeError, EOFError)
 
 
@@ -145,17 +151,54 @@ def _key(fields: dict[str, Any]) -> str:
     return hashlib.sha256(json.dumps(fields, sort_keys=True).encode()).hexdigest()[:32]
 
 
+def _rows_hash(rows: NDArray[np.bool_] | None) -> str | None:
+    """Return the SHA-256 of a (nx, ny) row mask's packed bits (None: every free cell)."""
+    if rows is None:
+        return None
+    packed = np.packbits(np.ascontiguousarray(rows, dtype=bool), axis=None)
+    return hashlib.sha256(packed.tobytes() + repr(rows.shape).encode()).hexdigest()
+
+
 def range_table_key(
-    grid: OccupancyGrid, n_angles: int, max_range_m: float, occupied_threshold: float
+    grid: OccupancyGrid,
+    n_angles: int,
+    max_range_m: float,
+    occupied_threshold: float,
+    rows: NDArray[np.bool_] | None = None,
 ) -> str:
     """Return the hex key of a range table: map content hash + parameters + format version."""
+    fields: dict[str, Any] = {
+        "grid": grid.content_hash(),
+        "n_angles": int(n_angles),
+        "max_range_m": float(max_range_m).hex(),
+        "occupied_threshold": float(occupied_threshold).hex(),
+        "format": FORMAT_VERSION,
+    }
+    if rows is not None:
+        fields["rows"] = _rows_hash(rows)
+    return _key(fields)
+
+
+def coarse_key(
+    grid: OccupancyGrid,
+    rows: NDArray[np.bool_],
+    n_angles: int,
+    max_range_m: float,
+    occupied_threshold: float,
+    block_cells: int,
+    dtype: type[np.unsignedinteger[Any]],
+) -> str:
+    """Return the hex key of a coarse table: map, its rows, parameters and format version."""
     return _key(
         {
             "grid": grid.content_hash(),
+            "rows": _rows_hash(rows),
             "n_angles": int(n_angles),
             "max_range_m": float(max_range_m).hex(),
             "occupied_threshold": float(occupied_threshold).hex(),
-            "format": FORMAT_VERSION,
+            "block_cells": int(block_cells),
+            "dtype": np.dtype(dtype).name,
+            "format": f"coarse-{COARSE_FORMAT_VERSION}",
         }
     )
 
@@ -303,22 +346,25 @@ def load_or_build_range_table(
     max_range_m: float,
     occupied_threshold: float = 0.35,
     cache_dir: Path | None = None,
+    rows: NDArray[np.bool_] | None = None,
 ) -> RangeTable:
     """Return the range table of ``grid`` from the disk cache, building and storing it if absent.
 
-    The table covers ``grid.free_mask(occupied_threshold)`` on the ray map
-    ``prepare_ray_map(grid, occupied_threshold)``. Arrays are loaded fully into memory
-    (writable, C-contiguous). An unwritable cache folder only costs the rebuild next time.
+    The table covers the (nx, ny) ``rows`` cells (default ``grid.free_mask(occupied_threshold)``;
+    they must be free there) on the ray map ``prepare_ray_map(grid, occupied_threshold)``.
+    Arrays are loaded fully into memory (writable, C-contiguous). An unwritable cache folder
+    only costs the rebuild next time.
     """
     cache_max_bytes()  # a bad MCL_CACHE_MAX_MB fails before the build
-    key = range_table_key(grid, n_angles, max_range_m, occupied_threshold)
+    key = range_table_key(grid, n_angles, max_range_m, occupied_threshold, rows)
     root = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     entry = root / f"range_table-{key}"
     hit = _cached(entry, lambda e: _load(e, key, grid, int(n_angles)))
     if hit is not None:
         return hit  # type: ignore[no-any-return]
     ray_map = prepare_ray_map(grid, occupied_threshold)
-    table = build_range_table(ray_map, grid.free_mask(occupied_threshold), n_angles, max_range_m)
+    free = grid.free_mask(occupied_threshold) if rows is None else rows
+    table = build_range_table(ray_map, free, n_angles, max_range_m)
     _store_bounded(_table_arrays(table), _meta(table, key, occupied_threshold), entry)
     return table
 
@@ -379,3 +425,86 @@ def load_or_build_cddt(
     }  # fmt: skip
     _store_bounded(arrays, meta, entry)
     return t
+
+
+def _load_coarse(
+    entry: Path, key: str, grid: OccupancyGrid, n_angles: int, dtype: type[np.unsignedinteger[Any]]
+) -> tuple[CoarseTable, NDArray[np.int32]]:
+    """Return the coarse table and neighbour rows in ``entry``; ValueError if anything is off."""
+    meta = _read_meta(entry, key, f"coarse-{COARSE_FORMAT_VERSION}")
+    names = {"cell_index": np.int32, "ranges_q": dtype, "sample_xy_m": np.float64}
+    a = _load_arrays(entry, {**names, "nbr_rows": np.int32}, meta)
+    n_rows = a["ranges_q"].shape[0]
+    cell_index, nbr = a["cell_index"], a["nbr_rows"]
+    ok = (
+        cell_index.shape == grid.shape
+        and a["ranges_q"].shape == (n_rows, n_angles)
+        and a["sample_xy_m"].shape == (n_rows, 2)
+        and nbr.shape == (n_rows, 8)
+        and (n_rows == 0 or (int(cell_index.max()) < n_rows and int(nbr.max()) < n_rows))
+        and int(cell_index.min(initial=-1)) >= -1
+        and int(nbr.min(initial=-1)) >= -1
+    )
+    if not ok:
+        raise ValueError("cache entry arrays do not match the map")
+    t = CoarseTable(
+        cell_index=cell_index, ranges_q=a["ranges_q"], sample_xy_m=a["sample_xy_m"],
+        n_angles=int(n_angles), block_cells=int(meta["block_cells"]),
+        quantum_m=float(meta["quantum_m"]), resolution_m=float(meta["resolution_m"]),
+        origin_x_m=float(meta["origin_x_m"]), origin_y_m=float(meta["origin_y_m"]),
+        max_range_m=float(meta["max_range_m"]),
+    )  # fmt: skip
+    return t, nbr
+
+
+def load_or_build_coarse(
+    grid: OccupancyGrid,
+    rows: NDArray[np.bool_],
+    n_angles: int,
+    max_range_m: float,
+    budget_mb: float,
+    blocks: tuple[int, int],
+    occupied_threshold: float = 0.35,
+    cache_dir: Path | None = None,
+) -> tuple[CoarseTable, NDArray[np.int32]]:
+    """Return the coarse table of ``rows`` and its neighbour rows, from the disk cache or built.
+
+    The table ``mcl.raycast.registry.coarse_plan`` picks for the (nx, ny) ``rows`` cells (free
+    on ``prepare_ray_map(grid, occupied_threshold)``) within ``budget_mb`` MB and ``blocks``
+    (smallest, largest side in cells); ValueError when none fits.
+    """
+    from mcl.raycast.coarse_neighbours import coarse_neighbour_rows
+    from mcl.raycast.coarse_table import build_coarse_table
+    from mcl.raycast.registry import coarse_plan
+
+    cache_max_bytes()  # a bad MCL_CACHE_MAX_MB fails before the build
+    plan = coarse_plan(rows, n_angles, max_range_m, grid.resolution_m, budget_mb, blocks)
+    if plan is None:
+        raise ValueError(
+            f"no coarse range table of this map at {n_angles} angles and blocks of "
+            f"{blocks[0]}-{blocks[1]} cells fits {budget_mb:g} MB: raise the memory budget "
+            "(ray_caster_memory_mb) or the block (coarse_block_m)"
+        )
+    key = coarse_key(
+        grid, rows, n_angles, max_range_m, occupied_threshold, plan.block_cells, plan.dtype
+    )
+    root = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    entry = root / f"coarse-{key}"
+    hit = _cached(entry, lambda e: _load_coarse(e, key, grid, int(n_angles), plan.dtype))
+    if hit is not None:
+        return hit  # type: ignore[no-any-return]
+    ray_map = prepare_ray_map(grid, occupied_threshold)
+    t = build_coarse_table(ray_map, rows, n_angles, max_range_m, plan.block_cells, plan.dtype)
+    nbr = coarse_neighbour_rows(t, ray_map.occupied)
+    arrays: dict[str, np.ndarray] = {
+        "cell_index": t.cell_index, "ranges_q": t.ranges_q, "sample_xy_m": t.sample_xy_m,
+        "nbr_rows": nbr,
+    }  # fmt: skip
+    meta = {
+        "format": f"coarse-{COARSE_FORMAT_VERSION}", "key": key, "block_cells": t.block_cells,
+        "quantum_m": t.quantum_m, "resolution_m": t.resolution_m, "origin_x_m": t.origin_x_m,
+        "origin_y_m": t.origin_y_m, "max_range_m": t.max_range_m,
+        "occupied_threshold": occupied_threshold, **_describe(arrays),
+    }  # fmt: skip
+    _store_bounded(arrays, meta, entry)
+    return t, nbr

@@ -153,34 +153,46 @@ def prepare(
     grid: OccupancyGrid, scans: ScanSequence, cfg: FilterConfig, cache_dir: Path | None = None
 ) -> PreparedMap:
     """Return ``mcl.localize.prepare_map`` of the grid, with the disk-cached range table (or
-    CDDT; the coarse table built in memory) of the ray caster the config names or "auto" picks
-    (``resolve_ray_caster``)."""
-    from mcl.localize import coarse_for_scan, prepare_map, resolve_ray_caster
+    coarse table, or CDDT) of the ray caster the config names or "auto" picks
+    (``resolve_ray_caster``); the tables hold rows for the cells the scans' laser can be in
+    (``laser_cells``)."""
+    from mcl.localize import (
+        coarse_blocks,
+        laser_cells,
+        laser_reach_m,
+        prepare_map,
+        resolve_ray_caster,
+    )
     from mcl.raycast.table import table_settings
-    from pipeline.cache import load_or_build_cddt, load_or_build_range_table
+    from pipeline.cache import load_or_build_cddt, load_or_build_coarse, load_or_build_range_table
 
     table = None
     cddt = None
     coarse = None
     caster = ""
+    reach = laser_reach_m(scans)
     if cfg.sensor_model == "beam":
-        caster, _ = resolve_ray_caster(grid, cfg, scans.angle_increment_rad)
-        n_angles, max_range_m = table_settings(scans.angle_increment_rad, scans.range_max_m)
+        inc, range_max = scans.angle_increment_rad, scans.range_max_m
+        caster, _ = resolve_ray_caster(grid, cfg, inc, range_max, reach)
+        n_angles, max_range_m = table_settings(inc, range_max)
+        thr = cfg.occupied_threshold
         if caster == "table":
             table = load_or_build_range_table(
                 grid,
                 n_angles=n_angles,
                 max_range_m=max_range_m,
-                occupied_threshold=cfg.occupied_threshold,
+                occupied_threshold=thr,
                 cache_dir=cache_dir,
+                rows=laser_cells(grid, cfg, reach),
             )
         elif caster in ("cddt", "pcddt"):
-            cddt = load_or_build_cddt(
-                grid, n_angles, caster == "pcddt", cfg.occupied_threshold, cache_dir
-            )
+            cddt = load_or_build_cddt(grid, n_angles, caster == "pcddt", thr, cache_dir)
         elif caster == "coarse":
-            coarse = coarse_for_scan(grid, cfg, scans.angle_increment_rad, scans.range_max_m)
-    return prepare_map(grid, cfg, table, cddt, caster, coarse)
+            coarse = load_or_build_coarse(
+                grid, laser_cells(grid, cfg, reach), n_angles, max_range_m,
+                cfg.ray_caster_memory_mb, coarse_blocks(grid, cfg), thr, cache_dir,
+            )  # fmt: skip
+    return prepare_map(grid, cfg, table, cddt, caster, coarse, reach)
 
 
 def _results_table(

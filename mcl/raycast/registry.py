@@ -10,8 +10,9 @@ directional distance transform, Walsh & Karaman 2018, and its pruned form), ``"c
 (a :class:`~mcl.raycast.coarse_table.CoarseTable` of exact ranges from one sample per block
 of cells, read at the sample nearest each beam's line, corrected along the ray:
 :mod:`mcl.raycast.coarse_neighbours`). ``"auto"`` (:func:`choose_caster`) picks the fastest
-caster whose map arrays fit a memory budget: the range table, else the PCDDT, else exact
-traversal; it never picks the coarse table.
+caster whose map arrays fit a memory budget: the range table, else the coarse table (at
+blocks of a given range of sizes), else the PCDDT, else exact traversal. The tables hold rows
+only for the cells they are given (those a laser can occupy: ``mcl.localize.laser_cells``).
 """
 
 from __future__ import annotations
@@ -37,7 +38,12 @@ from mcl.raycast.coarse_neighbours import (
     coarse_nbr_args,
     coarse_neighbour_rows,
 )
-from mcl.raycast.coarse_table import CoarseTable, build_coarse_table, coarse_block_for_budget
+from mcl.raycast.coarse_table import (
+    CoarseTable,
+    build_coarse_table,
+    coarse_table_nbytes,
+    count_coarse_rows,
+)
 from mcl.raycast.exact import cast_exact_many
 from mcl.raycast.marching import cast_marching_many
 from mcl.raycast.ray_map import RayMap, prepare_distance_map, prepare_ray_map
@@ -53,6 +59,7 @@ __all__ = [
     "RayCaster",
     "build_coarse_for_budget",
     "choose_caster",
+    "coarse_plan",
     "make_caster",
     "table_nbytes",
 ]
@@ -99,8 +106,9 @@ RAY_CASTERS: dict[str, RayCaster] = {
     ),
     "coarse": RayCaster(
         "coarse", cast_coarse_nbr_many, "coarse",
-        "exact ranges from one sample per block of cells (the block size the memory budget "
-        "allows), read at the 3 x 3 blocks' sample nearest the beam, corrected along the ray",
+        "exact ranges from one sample per block of cells (coarse_block_m, larger where the "
+        "memory budget requires), read at the 3 x 3 blocks' sample nearest the beam, "
+        "corrected along the ray",
     ),
 }  # fmt: skip
 CASTER_NAMES: tuple[str, ...] = (AUTO, *RAY_CASTERS)
@@ -112,66 +120,108 @@ def table_nbytes(n_free: int, n_angles: int, shape: tuple[int, int]) -> int:
     return int(n_free) * int(n_angles) * 2 + int(shape[0]) * int(shape[1]) * 4
 
 
+@dataclass(frozen=True)
+class CoarsePlan:
+    """The coarse table to build: block side (cells), range type and its bytes (neighbours in)."""
+
+    block_cells: int
+    dtype: type[np.unsignedinteger[Any]]
+    nbytes: int
+
+
+def coarse_plan(
+    rows: NDArray[np.bool_],
+    n_angles: int,
+    max_range_m: float,
+    resolution_m: float,
+    budget_mb: float,
+    blocks: tuple[int, int] = (1, 8),
+) -> CoarsePlan | None:
+    """Return the coarse table of (nx, ny) ``rows`` cells that fits ``budget_mb`` MB, or None.
+
+    The smallest block in ``blocks`` (first, last cells) whose table with its neighbour rows
+    fits: with uint8 ranges (steps of ``max_range_m`` / 255) where their rounding, half a
+    step, is at most a quarter of the block's side, else with uint16 ranges (steps of
+    ``max_range_m`` / 65535). The rounding reaches every beam, while the block's offset is
+    corrected along the ray and the neighbour choice keeps what is left across it small.
+    """
+    budget = float(budget_mb) * 1e6
+    step8_m = float(max_range_m) / 255.0
+    for k in range(max(1, int(blocks[0])), int(blocks[1]) + 1):
+        dtype: type[np.unsignedinteger[Any]] = (
+            np.uint8 if step8_m <= 0.5 * k * float(resolution_m) else np.uint16
+        )
+        nbytes = coarse_table_nbytes(
+            count_coarse_rows(rows, k), n_angles, rows.shape, dtype, neighbours=True
+        )
+        if nbytes <= budget:
+            return CoarsePlan(k, dtype, nbytes)
+    return None
+
+
 def choose_caster(
-    occupied: NDArray[np.uint8], n_free: int, n_angles: int, budget_mb: float
+    occupied: NDArray[np.uint8],
+    rows: NDArray[np.bool_],
+    n_angles: int,
+    max_range_m: float,
+    resolution_m: float,
+    budget_mb: float,
+    coarse_blocks: tuple[int, int] = (1, 8),
 ) -> tuple[str, str]:
     """Return (caster name, reason): the fastest caster whose arrays fit ``budget_mb`` MB.
 
-    The range table (``n_free`` rows x ``n_angles``) if it fits, else the PCDDT if an
-    unpruned CDDT's estimate fits or, failing that, the PCDDT's counted size does, else exact
-    traversal (it needs the occupied mask only; also for maps too large for a CDDT).
+    The range table (one row of ``n_angles`` per ``rows`` cell, (nx, ny) bool) if it fits,
+    else the coarse table of ``rows`` at a block in ``coarse_blocks`` (:func:`coarse_plan`),
+    else the PCDDT if an unpruned CDDT's estimate fits or, failing that, the PCDDT's counted
+    size does, else exact traversal (it needs the occupied mask only; also for maps too large
+    for a CDDT).
     """
     budget = float(budget_mb) * 1e6
-    table = table_nbytes(n_free, n_angles, occupied.shape)
+    table = table_nbytes(int(np.count_nonzero(rows)), n_angles, occupied.shape)
     if table <= budget:
         return "table", f"range table {table / 1e6:.0f} MB fits the {budget_mb:g} MB budget"
+    over = f"range table {table / 1e6:.0f} MB > {budget_mb:g} MB budget"
+    plan = coarse_plan(rows, n_angles, max_range_m, resolution_m, budget_mb, coarse_blocks)
+    if plan is not None:
+        return "coarse", (
+            f"{over}; coarse table {plan.nbytes / 1e6:.0f} MB (blocks of {plan.block_cells} "
+            f"cells, {np.dtype(plan.dtype).name} ranges)"
+        )
+    over += f" and no coarse table of {coarse_blocks[0]}-{coarse_blocks[1]} cell blocks fits"
     try:
         cddt = estimate_cddt_nbytes(occupied, n_angles)
         pcddt = cddt if cddt <= budget else cddt_nbytes(occupied, n_angles, pruned=True)
     except ValueError as exc:  # a map too large for uint16 CDDT entries
-        return "exact", f"range table {table / 1e6:.0f} MB > {budget_mb:g} MB budget; {exc}"
+        return "exact", f"{over}; {exc}"
     if cddt <= budget:
-        return "pcddt", (
-            f"range table {table / 1e6:.0f} MB > {budget_mb:g} MB budget; "
-            f"CDDT at most {cddt / 1e6:.0f} MB"
-        )
+        return "pcddt", f"{over}; CDDT at most {cddt / 1e6:.0f} MB"
     if pcddt <= budget:  # counted, not estimated
-        return "pcddt", (
-            f"range table {table / 1e6:.0f} MB > {budget_mb:g} MB budget; "
-            f"PCDDT {pcddt / 1e6:.0f} MB"
-        )
-    return "exact", (
-        f"range table {table / 1e6:.0f} MB and PCDDT {pcddt / 1e6:.0f} MB > {budget_mb:g} MB budget"
-    )
+        return "pcddt", f"{over}; PCDDT {pcddt / 1e6:.0f} MB"
+    return "exact", f"{over}; PCDDT {pcddt / 1e6:.0f} MB > {budget_mb:g} MB budget"
 
 
 def build_coarse_for_budget(
-    ray_map: RayMap, n_angles: int, max_range_m: float, budget_mb: float
+    ray_map: RayMap,
+    n_angles: int,
+    max_range_m: float,
+    budget_mb: float,
+    rows: NDArray[np.bool_] | None = None,
+    blocks: tuple[int, int] = (1, 8),
 ) -> tuple[CoarseTable, NDArray[np.int32]]:
-    """Return (CoarseTable, int32 (n_rows, 8) neighbour rows) at the smallest fitting block.
+    """Return (CoarseTable, int32 (n_rows, 8) neighbour rows) of :func:`coarse_plan`'s choice.
 
-    Every cell free on ``ray_map`` is tabled. For uint8 and for uint16 ranges, the block is
-    :func:`~mcl.raycast.coarse_table.coarse_block_for_budget`'s for ``budget_mb`` MB with the
-    neighbour rows; of the two, the one whose larger error scale (the block's side, or the
-    range step ``max_range_m / q_max``) is smaller is built, uint8 on a tie. ValueError when
-    no block size fits.
+    ``rows``: the (nx, ny) cells to table, free on ``ray_map`` (default: every free cell).
+    ValueError when no block size in ``blocks`` fits ``budget_mb``.
     """
-    free = ray_map.occupied == 0
-    res = float(ray_map.resolution_m)
-    best: tuple[float, int, type[np.unsignedinteger[Any]]] | None = None
-    for dtype, q_max in ((np.uint8, 255), (np.uint16, 65535)):
-        k = coarse_block_for_budget(free, n_angles, float(budget_mb) * 1e6, dtype, neighbours=True)
-        if k is not None:
-            scale = max(k * res, float(max_range_m) / q_max)
-            if best is None or scale < best[0]:
-                best = (scale, k, dtype)
-    if best is None:
+    free = ray_map.occupied == 0 if rows is None else np.asarray(rows, dtype=bool)
+    plan = coarse_plan(free, n_angles, max_range_m, ray_map.resolution_m, budget_mb, blocks)
+    if plan is None:
         raise ValueError(
-            f"no coarse range table of this map at {n_angles} angles fits "
-            f"{budget_mb:g} MB: raise the memory budget (ray_caster_memory_mb)"
+            f"no coarse range table of this map at {n_angles} angles and blocks of "
+            f"{blocks[0]}-{blocks[1]} cells fits {budget_mb:g} MB: raise the memory budget "
+            "(ray_caster_memory_mb) or the block (coarse_block_m)"
         )
-    _, k, dtype = best
-    t = build_coarse_table(ray_map, free, n_angles, max_range_m, k, dtype)
+    t = build_coarse_table(ray_map, free, n_angles, max_range_m, plan.block_cells, plan.dtype)
     return t, coarse_neighbour_rows(t, ray_map.occupied)
 
 
@@ -236,7 +286,7 @@ def make_caster(
     ``coarse_table`` (and its ``coarse_nbr_rows``, else computed on the RayMap) when given,
     else builds one with ``n_angles`` and ``table_max_range_m`` at the smallest block that fits
     ``memory_budget_mb`` (:func:`build_coarse_for_budget`). ``"auto"`` resolves by
-    :func:`choose_caster` on ``grid``'s free cells within ``memory_budget_mb``.
+    :func:`choose_caster` on the ray map's free cells within ``memory_budget_mb``.
     """
     if name not in CASTER_NAMES:
         raise ValueError(f"unknown ray caster {name!r}; choose one of {', '.join(CASTER_NAMES)}")
@@ -245,12 +295,10 @@ def make_caster(
             if grid is None:
                 raise ValueError('caster "auto" needs a grid')
             ray_map = prepare_ray_map(grid, occupied_threshold)
-        n_free = (
-            int(np.count_nonzero(grid.free_mask(occupied_threshold)))
-            if grid is not None
-            else int(np.count_nonzero(ray_map.occupied == 0))
-        )
-        name, _ = choose_caster(ray_map.occupied, n_free, n_angles, memory_budget_mb)
+        name, _ = choose_caster(
+            ray_map.occupied, ray_map.occupied == 0, n_angles, table_max_range_m,
+            ray_map.resolution_m, memory_budget_mb,
+        )  # fmt: skip
     caster = RAY_CASTERS[name]
     if caster.map_kind == "cddt" and cddt is not None:
         if cddt.pruned != (name == "pcddt"):

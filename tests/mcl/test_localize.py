@@ -19,12 +19,21 @@ import numpy as np
 import pytest
 
 from mcl.config import FilterConfig
+from mcl.geometry import laser_poses
 from mcl.initialization import init_uniform_free
-from mcl.localize import coarse_for_scan, geometry_of, make_sensor, prepare_map, run_filter
+from mcl.localize import (
+    coarse_for_scan,
+    geometry_of,
+    laser_cells,
+    laser_reach_m,
+    make_sensor,
+    prepare_map,
+    run_filter,
+)
 from mcl.raycast.table import RangeTable
 from mcl.run import RunResult
 from mcl.sensors.beam_model import BeamModel
-from mcl.types import Scan
+from mcl.types import OccupancyGrid, Scan
 from tests.mcl.conftest import (
     WEAN_N_ANGLES,
     WEAN_TABLE_MAX_RANGE_M,
@@ -280,3 +289,59 @@ def test_the_coarse_caster_tracks_the_room_drive() -> None:
     coarse = coarse_for_scan(grid, cfg, s.angle_increment_rad, s.range_max_m)
     given = run_filter(s, prepare_map(grid, cfg, coarse=coarse), cfg, 3, smooth=False, **start)
     assert given.pose.tobytes() == built.pose.tobytes()
+
+
+def _grey_room() -> OccupancyGrid:
+    """Return the room with a grey patch off the drive: rays pass it, no particle lives in it."""
+    g = room_grid()
+    occ = g.occupancy.copy()
+    occ[20:45, 2:20] = 0.2
+    return OccupancyGrid(occ, g.unknown, g.resolution_m)
+
+
+def test_laser_cells_hold_every_laser_of_a_live_particle() -> None:
+    """Rows: free cells only, every cell a live particle's laser can be in, not the far grey."""
+    g = _grey_room()
+    cfg = FilterConfig()
+    offset = np.array([0.3, -0.1, 0.4])
+    reach = float(np.hypot(offset[0], offset[1]))
+    rows = laser_cells(g, cfg, reach)
+    free = g.free_mask(cfg.occupied_threshold)
+    assert not (rows & ~free).any()
+    assert laser_cells(g, cfg, None).tobytes() == free.tobytes()
+    rng = np.random.default_rng(7)
+    lx, ly = np.nonzero(g.free_mask(cfg.init_max_occupancy))
+    k = rng.integers(0, lx.size, 50_000)
+    res = g.resolution_m
+    robots = np.stack([(lx[k] + rng.random(k.size)) * res, (ly[k] + rng.random(k.size)) * res,
+                       rng.uniform(-np.pi, np.pi, k.size)], 1)  # fmt: skip
+    lasers = laser_poses(robots, offset)
+    ix, iy = np.floor(lasers[:, 0] / res).astype(int), np.floor(lasers[:, 1] / res).astype(int)
+    inside = (0 <= ix) & (ix < g.shape[0]) & (0 <= iy) & (iy < g.shape[1])
+    ix, iy = ix[inside], iy[inside]
+    assert rows[ix, iy][free[ix, iy]].all()
+    assert not rows[32, 9] and free[32, 9]  # the grey patch's middle: no laser reaches it
+    assert rows.sum() < free.sum()
+
+
+def test_a_table_over_the_laser_cells_leaves_the_filter_unchanged() -> None:
+    """A range table of the laser's cells gives the filter's output bit for bit as one of all
+    free cells; a coarse table of them (other blocks' samples) tracks as well."""
+    _, s, truth = room_drive_filter("refined", refine=True)
+    cfg = replace(
+        FilterConfig(), n_particles=300, ray_caster="table",
+        kld=replace(FilterConfig().kld, enabled=False),
+    )  # fmt: skip
+    g = _grey_room()
+    start = {"initial_pose": truth[0], "initial_cov": np.diag([0.3**2, 0.3**2, 0.2**2])}
+    reach = laser_reach_m(s)
+    assert reach > 0.0
+    few = prepare_map(g, cfg, laser_reach_m=reach)
+    got = run_filter(s, few, cfg, 5, smooth=False, **start)
+    ref = run_filter(s, prepare_map(g, cfg), cfg, 5, smooth=False, **start)
+    assert got.pose.tobytes() == ref.pose.tobytes()
+    assert got.ess.tobytes() == ref.ess.tobytes() and got.cov.tobytes() == ref.cov.tobytes()
+    coarse = replace(cfg, ray_caster="coarse")
+    got = run_filter(s, prepare_map(g, coarse, laser_reach_m=reach), coarse, 5, smooth=False,
+                     **start)  # fmt: skip
+    assert np.hypot(*(got.pose[:, :2] - truth[:, :2]).T).max() < 0.25

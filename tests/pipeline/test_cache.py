@@ -197,7 +197,7 @@ def test_clear_removes_entries_and_temporaries(tmp_path: Path) -> None:
 
 
 def test_pipeline_caches_what_auto_picks(tmp_path: Path) -> None:
-    """pipeline.run.prepare: "auto" within budget -> table entry; over it -> PCDDT entry."""
+    """pipeline.run.prepare: "auto" within budget -> table entry; over it -> coarse entry."""
     import dataclasses
     import math
     from types import SimpleNamespace
@@ -206,7 +206,9 @@ def test_pipeline_caches_what_auto_picks(tmp_path: Path) -> None:
     from pipeline.run import prepare
 
     g = small_grid()
-    scans: Any = SimpleNamespace(angle_increment_rad=2 * math.pi / 16, range_max_m=3.0)
+    scans: Any = SimpleNamespace(
+        angle_increment_rad=2 * math.pi / 16, range_max_m=3.0, laser_offset=np.zeros((2, 3))
+    )
     pm = prepare(g, scans, FilterConfig(), tmp_path / "a")
     assert pm.ray_caster == "table" and pm.range_table is not None and pm.cddt is None
     assert [e.kind for e in cache.list_entries(tmp_path / "a")] == ["range_table"]
@@ -217,5 +219,37 @@ def test_pipeline_caches_what_auto_picks(tmp_path: Path) -> None:
     table_mb = (int(g.free_mask().sum()) * 16 * 2 + 12 * 9 * 4) / 1e6
     small = dataclasses.replace(FilterConfig(), ray_caster_memory_mb=table_mb * 0.99)
     pm = prepare(g, scans, small, tmp_path / "c")
+    assert pm.ray_caster == "coarse" and pm.coarse is not None and pm.range_table is None
+    assert [e.kind for e in cache.list_entries(tmp_path / "c")] == ["coarse"]
+    again = prepare(g, scans, small, tmp_path / "c").coarse
+    assert again is not None and again[0].ranges_q.tobytes() == pm.coarse[0].ranges_q.tobytes()
+    assert again[1].tobytes() == pm.coarse[1].tobytes()
+    pcddt = dataclasses.replace(FilterConfig(), ray_caster="pcddt")
+    pm = prepare(g, scans, pcddt, tmp_path / "d")
     assert pm.ray_caster == "pcddt" and pm.cddt is not None and pm.cddt.pruned
-    assert [e.kind for e in cache.list_entries(tmp_path / "c")] == ["pcddt"]
+    assert [e.kind for e in cache.list_entries(tmp_path / "d")] == ["pcddt"]
+
+
+def test_coarse_entries_are_keyed_by_their_rows_and_rebuilt_when_corrupt(tmp_path: Path) -> None:
+    """A coarse entry per row mask and block range; a damaged one is rebuilt, never used."""
+    g = small_grid()
+    free = g.free_mask()
+    part = free.copy()
+    part[:, :4] = False
+    t, nbr = cache.load_or_build_coarse(g, free, 16, 3.0, 1.0, (1, 2), cache_dir=tmp_path / "a")
+    cache.load_or_build_coarse(g, part, 16, 3.0, 1.0, (1, 2), cache_dir=tmp_path / "a")
+    cache.load_or_build_coarse(g, free, 16, 3.0, 1.0, (2, 4), cache_dir=tmp_path / "a")
+    assert [e.kind for e in cache.list_entries(tmp_path / "a")] == ["coarse"] * 3
+    t_part, _ = cache.load_or_build_coarse(g, part, 16, 3.0, 1.0, (1, 2), cache_dir=tmp_path / "a")
+    assert (t_part.cell_index[:, :4] == -1).all() and t_part.n_rows < t.n_rows
+    cache.load_or_build_coarse(g, free, 16, 3.0, 1.0, (1, 2), cache_dir=tmp_path / "b")
+    (entry,) = [e.path for e in cache.list_entries(tmp_path / "b")]
+    victim = entry / "nbr_rows.npy"
+    victim.write_bytes(victim.read_bytes()[:-8] + b"\x7f" * 8)  # rows past the table's end
+    got, got_nbr = cache.load_or_build_coarse(
+        g, free, 16, 3.0, 1.0, (1, 2), cache_dir=tmp_path / "b"
+    )
+    assert got.ranges_q.tobytes() == t.ranges_q.tobytes() and got_nbr.tobytes() == nbr.tobytes()
+    assert np.load(victim).tobytes() == nbr.tobytes()  # the entry was rebuilt
+    with pytest.raises(ValueError, match="no coarse range table"):
+        cache.load_or_build_coarse(g, free, 16, 3.0, 1e-6, (1, 2), cache_dir=tmp_path)

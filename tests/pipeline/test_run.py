@@ -226,6 +226,11 @@ def test_prepare_builds_a_table_only_for_the_table_caster(
     assert kw["n_angles"] == 360
     assert kw["max_range_m"] == pytest.approx(min(scans.range_max_m, 655.0))
     assert kw["occupied_threshold"] == cfg.occupied_threshold
+    # Rows only where the laser (0.25 m ahead) of a particle in a cell it can live in may be.
+    rows = kw["rows"]
+    assert rows.shape == grid.shape and not (rows & ~grid.free_mask(cfg.occupied_threshold)).any()
+    assert rows[grid.free_mask(cfg.init_max_occupancy)].all()
+    assert 0 < rows.sum() < grid.free_mask(cfg.occupied_threshold).sum()
 
 
 def test_bad_output_path_fails_before_the_filter_and_changes_nothing(

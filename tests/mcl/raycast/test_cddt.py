@@ -155,27 +155,39 @@ def test_estimate_bounds_the_unpruned_size() -> None:
 
 
 def test_auto_picks_by_memory_budget() -> None:
+    """The range table if it fits, else the coarse table, else the PCDDT, else exact."""
     occ = np.zeros((100, 80), dtype=np.uint8)
     occ[50, :] = 1
-    n_free = int((occ == 0).sum())
-    assert choose_caster(occ, n_free, 360, 256.0)[0] == "table"
-    assert choose_caster(occ, n_free, 360, 1.0)[0] == "pcddt"
-    assert choose_caster(occ, n_free, 360, 0.001)[0] == "exact"
+    free = occ == 0
+
+    def choose(budget_mb: float, blocks: tuple[int, int] = (1, 8)) -> str:
+        return choose_caster(occ, free, 360, 5.0, 0.1, budget_mb, blocks)[0]
+
+    assert choose(256.0) == "table"
+    assert choose(1.0) == "coarse"
+    assert choose(1.0, (1, 1)) == "pcddt"  # one-cell blocks: the table's rows, in uint8
+    assert choose(0.001) == "exact"
+    # Fewer rows (the cells a laser can be in) make the table fit a smaller budget.
+    few = np.zeros_like(free)
+    few[10:20, 10:20] = True
+    assert choose_caster(occ, few, 360, 5.0, 0.1, 1.0)[0] == "table"
     grid = OccupancyGrid(occ.astype(np.float64), np.zeros(occ.shape, dtype=bool), 0.1)
     assert make_caster("auto", grid, n_angles=36, memory_budget_mb=256.0).name == "table"
-    assert make_caster("auto", grid, n_angles=36, memory_budget_mb=0.5).name == "pcddt"
+    assert make_caster("auto", grid, n_angles=36, memory_budget_mb=0.2).name == "coarse"
+    assert make_caster("auto", grid, n_angles=36, memory_budget_mb=0.04).name == "pcddt"
 
 
 def test_auto_counts_the_pcddt_when_the_estimate_is_over_budget() -> None:
     occ = np.zeros((120, 90), dtype=np.uint8)
     occ[20:100, 30:60] = 1  # a thick block: most of its boundary entries are pruned
-    n_free = int((occ == 0).sum())
     est = estimate_cddt_nbytes(occ, 360)
     counted = cddt_nbytes(occ, 360, pruned=True)
     t = build_cddt(_ray_map(occ, 0.1), 360, True)
     assert counted == t.nbytes and counted < est
-    assert choose_caster(occ, n_free, 360, (counted + est) / 2e6)[0] == "pcddt"
-    assert choose_caster(occ, n_free, 360, counted * 0.99 / 1e6)[0] == "exact"
+    free = occ == 0
+    no_coarse = (1, 1)  # one-cell blocks hold more than either CDDT here
+    assert choose_caster(occ, free, 360, 5.0, 0.1, (counted + est) / 2e6, no_coarse)[0] == "pcddt"
+    assert choose_caster(occ, free, 360, 5.0, 0.1, counted * 0.99 / 1e6, no_coarse)[0] == "exact"
 
 
 def test_bad_input() -> None:

@@ -97,37 +97,57 @@ def test_a_beam_model_needs_a_caster_or_a_table() -> None:
         BeamModel(FilterConfig().beam, ROOM_GEOMETRY, adm)
 
 
-def test_auto_picks_the_table_or_the_pcddt_by_budget(room: OccupancyGrid) -> None:
-    """ "auto": the range table when it fits the budget, else the PCDDT (the sensor's caster)."""
+def test_auto_picks_the_table_the_coarse_table_or_the_pcddt_by_budget(room: OccupancyGrid) -> None:
+    """ "auto": the range table when it fits the budget, else the coarse table, else the PCDDT."""
     from dataclasses import replace
 
-    from mcl.localize import make_sensor, resolve_ray_caster
-    from mcl.raycast.cddt import estimate_cddt_nbytes
-    from mcl.raycast.registry import table_nbytes
+    from mcl.localize import coarse_blocks, laser_cells, make_sensor, resolve_ray_caster
+    from mcl.raycast.cddt import cddt_nbytes
+    from mcl.raycast.registry import coarse_plan, table_nbytes
     from mcl.raycast.table import table_settings
 
     cfg = FilterConfig()
-    inc = ROOM_GEOMETRY.angle_increment_rad
+    inc, range_max = ROOM_GEOMETRY.angle_increment_rad, ROOM_GEOMETRY.range_max_m
     assert cfg.ray_caster == "auto"
-    assert resolve_ray_caster(room, cfg, inc)[0] == "table"
-    n_angles, _ = table_settings(inc, ROOM_GEOMETRY.range_max_m)
+    assert resolve_ray_caster(room, cfg, inc, range_max)[0] == "table"
+    n_angles, max_range_m = table_settings(inc, range_max)
     occ = room.occupied_mask(cfg.occupied_threshold).astype(np.uint8)
-    table_b = table_nbytes(int(room.free_mask(cfg.occupied_threshold).sum()), n_angles, room.shape)
-    cddt_b = estimate_cddt_nbytes(occ, n_angles)
-    assert cddt_b < table_b
-    small = replace(cfg, ray_caster_memory_mb=(cddt_b + table_b) / 2e6)
-    name, reason = resolve_ray_caster(room, small, inc)
+    free = room.free_mask(cfg.occupied_threshold)
+    table_b = table_nbytes(int(free.sum()), n_angles, room.shape)
+    blocks = coarse_blocks(room, cfg)
+    plan = coarse_plan(free, n_angles, max_range_m, room.resolution_m, table_b / 1e6, blocks)
+    assert plan is not None and plan.nbytes < table_b
+    mid = replace(cfg, ray_caster_memory_mb=(plan.nbytes + table_b) / 2e6)
+    name, reason = resolve_ray_caster(room, mid, inc, range_max)
+    assert name == "coarse" and "coarse table" in reason
+    sensor = make_sensor(prepare_map(room, mid), mid, ROOM_GEOMETRY)
+    assert isinstance(sensor, BeamModel) and sensor.caster is not None
+    assert sensor.caster.name == "coarse"
+    # Blocks no larger than one cell: the coarse table is the range table's size, in uint8.
+    one = replace(cfg, coarse_block_m=room.resolution_m / 2)
+    assert coarse_blocks(room, one) == (1, 2)
+    cddt_b = cddt_nbytes(occ, n_angles, pruned=True)
+    biggest = coarse_plan(free, n_angles, max_range_m, room.resolution_m, 1e9, (2, 2))
+    assert biggest is not None and cddt_b < biggest.nbytes
+    small = replace(one, ray_caster_memory_mb=(cddt_b + biggest.nbytes * 0.98) / 2e6)
+    name, reason = resolve_ray_caster(room, small, inc, range_max)
     assert name == "pcddt" and "budget" in reason
     sensor = make_sensor(prepare_map(room, small), small, ROOM_GEOMETRY)
     assert isinstance(sensor, BeamModel) and sensor.range_table is None
     assert sensor.caster is not None and sensor.caster.name == "pcddt"
+    # With the laser at the centre, only the cells a particle can be in (and 1.5 cells round
+    # them) get rows: fewer than the ray map's free cells where some are unknown-free.
+    rows = laser_cells(room, cfg, 0.0)
+    assert rows.sum() <= free.sum() and not (rows & ~free).any()
     with pytest.raises(ValueError, match="ray_caster_memory_mb"):
         replace(cfg, ray_caster_memory_mb=0.0)
+    with pytest.raises(ValueError, match="coarse_block_m"):
+        replace(cfg, coarse_block_m=0.0)
     # A configured "table" over the budget is refused, never built.
     table_small = replace(small, ray_caster="table")
     with pytest.raises(ValueError, match="range table of this map would take"):
-        resolve_ray_caster(room, table_small, inc)
-    assert resolve_ray_caster(room, replace(cfg, ray_caster="table"), inc)[0] == "table"
+        resolve_ray_caster(room, table_small, inc, range_max)
+    assert resolve_ray_caster(room, replace(cfg, ray_caster="table"), inc, range_max)[0] == "table"
 
 
 @pytest.mark.parametrize("caster", ["table", "exact"])
