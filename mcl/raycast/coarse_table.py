@@ -21,10 +21,11 @@ import numpy as np
 from numba import njit, prange
 from numpy.typing import ArrayLike, NDArray
 
-from mcl.raycast.exact import _FAN_CHUNK, _exact_dir, _exact_fan
+from mcl.raycast.exact import _FAN_CHUNK, _FAN_INTS, _exact_dir, _exact_fan
 from mcl.raycast.prefetch import prefetch_bins
 from mcl.raycast.ray_map import KERNEL_FASTMATH as _FM
 from mcl.raycast.ray_map import RayMap
+from mcl.raycast.skip import clearance_both
 
 __all__ = [
     "CoarseTable",
@@ -144,10 +145,9 @@ def _build_kernel(occupied, res, ox, oy, xy_m, n_angles, max_range_m, quantum_m,
     is within ``max_range_m``.
     """
     nx, ny = occupied.shape
-    both = np.concatenate(
-        (occupied.reshape(nx * ny), np.ascontiguousarray(occupied.T).reshape(nx * ny))
-    )
-    flat = both[: nx * ny]
+    codes = clearance_both(occupied)
+    flat = occupied.reshape(nx * ny)
+    flat_t = np.ascontiguousarray(occupied.T).reshape(nx * ny)  # the scalar caster's
     n = xy_m.shape[0]
     step = _TWO_PI / n_angles
     ca = np.empty(n_angles)
@@ -159,7 +159,7 @@ def _build_kernel(occupied, res, ox, oy, xy_m, n_angles, max_range_m, quantum_m,
     max_t = max_range_m * inv_res
     inv_q = 1.0 / quantum_m
     for c in prange((n + _FAN_CHUNK - 1) // _FAN_CHUNK):
-        ints = np.empty((6, n_angles), dtype=np.int64)
+        ints = np.empty((_FAN_INTS, n_angles), dtype=np.int64)
         flts = np.empty((4, n_angles))
         ts = np.empty(n_angles)
         for i in range(c * _FAN_CHUNK, min(n, (c + 1) * _FAN_CHUNK)):
@@ -172,12 +172,12 @@ def _build_kernel(occupied, res, ox, oy, xy_m, n_angles, max_range_m, quantum_m,
             if not (0 <= ix < nx and 0 <= iy < ny) or flat[ix * ny + iy] != 0:
                 for a in range(n_angles):
                     r = _exact_dir(
-                        flat, both[nx * ny :], nx, ny, inv_res, res, ox, oy, x, y, ca[a], sa[a],
+                        flat, flat_t, nx, ny, inv_res, res, ox, oy, x, y, ca[a], sa[a],
                         max_range_m,
                     )  # fmt: skip
                     ts[a] = r * inv_res if r < max_range_m else -1.0
             else:
-                _exact_fan(both, nx, ny, fx, fy, ix, iy, ca, sa, max_t, ints, flts, ts)
+                _exact_fan(codes, nx, ny, fx, fy, ix, iy, ca, sa, max_t, ints, flts, ts)
             for a in range(n_angles):
                 q = int(ts[a] * res * inv_q + 0.5) if ts[a] >= 0.0 else q_top
                 out[i, a] = q if q < q_top else q_top

@@ -44,7 +44,7 @@ from mcl.raycast.coarse_table import (
     coarse_table_nbytes,
     count_coarse_rows,
 )
-from mcl.raycast.exact import cast_exact_many
+from mcl.raycast.exact import cast_exact_prepared_many, exact_map_args
 from mcl.raycast.marching import cast_marching_many
 from mcl.raycast.ray_map import RayMap, prepare_distance_map, prepare_ray_map
 from mcl.raycast.table import RangeTable, build_range_table, cast_table_many
@@ -76,13 +76,15 @@ class RayCaster:
 
     name: str
     cast_many: Callable[..., NDArray[np.float32]]
-    map_kind: str  # "occupied" (RayMap.occupied), "distance" (metres), "table", "cddt", "coarse"
+    map_kind: str  # "occupied" (RayMap.occupied), "exact" (exact_map_args), "distance" (metres),
+    # "table", "cddt", "coarse"
     description: str
 
 
 RAY_CASTERS: dict[str, RayCaster] = {
     "exact": RayCaster(
-        "exact", cast_exact_many, "occupied", "Amanatides & Woo (1987) grid traversal, exact"
+        "exact", cast_exact_prepared_many, "exact",
+        "Amanatides & Woo (1987) grid traversal, exact, skipping empty space"
     ),
     "bresenham": RayCaster(
         "bresenham", cast_bresenham_many, "occupied",
@@ -325,6 +327,8 @@ def make_caster(
             coarse_nbr_rows = coarse_neighbour_rows(coarse_table, ray_map.occupied)
         return PreparedCaster(caster, coarse_nbr_args(coarse_table, coarse_nbr_rows))
     geometry = (ray_map.resolution_m, ray_map.origin_x_m, ray_map.origin_y_m)
+    if caster.map_kind == "exact":
+        return PreparedCaster(caster, exact_map_args(ray_map.occupied, *geometry))
     if caster.map_kind == "occupied":
         return PreparedCaster(caster, (ray_map.occupied, *geometry))
     if caster.map_kind == "distance":

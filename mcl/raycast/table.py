@@ -14,10 +14,11 @@ import numpy as np
 from numba import njit, prange
 from numpy.typing import NDArray
 
-from mcl.raycast.exact import _FAN_CHUNK, _exact_dir, _exact_fan
+from mcl.raycast.exact import _FAN_CHUNK, _FAN_INTS, _exact_dir, _exact_fan
 from mcl.raycast.prefetch import prefetch_bins
 from mcl.raycast.ray_map import KERNEL_FASTMATH as _FM
 from mcl.raycast.ray_map import RayMap, prepare_ray_map
+from mcl.raycast.skip import clearance_both
 from mcl.types import MAX_RANGE_M, OccupancyGrid
 
 __all__ = [
@@ -66,10 +67,9 @@ def _build_table_kernel(occupied, resolution_m, ox, oy, cells_x, cells_y, n_angl
     The listed cells must be free cells of the map (build_range_table passes such cells).
     """
     nx, ny = occupied.shape
-    both = np.concatenate(
-        (occupied.reshape(nx * ny), np.ascontiguousarray(occupied.T).reshape(nx * ny))
-    )
-    flat = both[: nx * ny]
+    codes = clearance_both(occupied)
+    flat = occupied.reshape(nx * ny)
+    flat_t = np.ascontiguousarray(occupied.T).reshape(nx * ny)  # the scalar caster's
     n = cells_x.shape[0]
     out = np.empty((n, n_angles), dtype=np.uint16)
     step = 2.0 * math.pi / n_angles
@@ -81,7 +81,7 @@ def _build_table_kernel(occupied, resolution_m, ox, oy, cells_x, cells_y, n_angl
     inv_res = 1.0 / resolution_m
     max_t = max_range_m * inv_res
     for c in prange((n + _FAN_CHUNK - 1) // _FAN_CHUNK):
-        ints = np.empty((6, n_angles), dtype=np.int64)
+        ints = np.empty((_FAN_INTS, n_angles), dtype=np.int64)
         flts = np.empty((4, n_angles))
         ts = np.empty(n_angles)
         for i in range(c * _FAN_CHUNK, min(n, (c + 1) * _FAN_CHUNK)):
@@ -94,12 +94,12 @@ def _build_table_kernel(occupied, resolution_m, ox, oy, cells_x, cells_y, n_angl
             if math.floor(fx) != ix or math.floor(fy) != iy or flat[ix * ny + iy] != 0:
                 for a in range(n_angles):  # not a free cell centre: the scalar path
                     r = _exact_dir(
-                        flat, both[nx * ny :], nx, ny, inv_res, resolution_m, ox, oy, x, y,
+                        flat, flat_t, nx, ny, inv_res, resolution_m, ox, oy, x, y,
                         ca[a], sa[a], max_range_m,
                     )  # fmt: skip
                     out[i, a] = np.uint16(int(r * 100.0 + 0.5))
                 continue
-            _exact_fan(both, nx, ny, fx, fy, ix, iy, ca, sa, max_t, ints, flts, ts)
+            _exact_fan(codes, nx, ny, fx, fy, ix, iy, ca, sa, max_t, ints, flts, ts)
             for a in range(n_angles):
                 r = ts[a] * resolution_m if ts[a] >= 0.0 else max_range_m
                 out[i, a] = np.uint16(int(r * 100.0 + 0.5))
