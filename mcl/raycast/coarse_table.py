@@ -39,6 +39,7 @@ __all__ = [
 ]
 
 _TWO_PI = 2.0 * math.pi
+_BUILD_CHUNK_ROWS = 4096  # rows per build call of a uint8 table (built in uint16)
 _Q_MAX = {np.dtype(np.uint8): 255, np.dtype(np.uint16): 65535}
 
 
@@ -137,15 +138,15 @@ def _label_blocks(free, k):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True, fastmath=_FM, parallel=True)
-def _build_kernel(occupied, res, ox, oy, xy_m, n_angles, max_range_m, quantum_m, q_top, out):  # type: ignore[no-untyped-def]
-    """Fill ``out`` (n, n_angles) with quantized exact ranges from (n, 2) ``xy_m`` (A&W 1987).
+def _build_kernel(occupied, codes, res, ox, oy, xy_m, n_angles, max_range_m, quantum_m, q_top, out):  # type: ignore[no-untyped-def]
+    """Fill uint16 ``out`` (n, n_angles) with quantized exact ranges from (n, 2) ``xy_m``.
 
-    The casts of :func:`mcl.raycast.exact._exact_fan` (the scalar exact caster where a point
-    does not map to a free cell): a range is ``round(r / quantum_m)``, ``q_top`` where nothing
-    is within ``max_range_m``.
+    The casts of :func:`mcl.raycast.exact._exact_fan` on ``codes`` (``clearance_both`` of
+    ``occupied``; the scalar exact caster where a point does not map to a free cell), after
+    Amanatides & Woo (1987): a range is ``round(r / quantum_m)``, ``q_top`` where nothing is
+    within ``max_range_m``.
     """
     nx, ny = occupied.shape
-    codes = clearance_both(occupied)
     flat = occupied.reshape(nx * ny)
     flat_t = np.ascontiguousarray(occupied.T).reshape(nx * ny)  # the scalar caster's
     n = xy_m.shape[0]
@@ -217,10 +218,20 @@ def build_coarse_table(
         np.stack([ox + (cells[:, 0] + 0.5) * res, oy + (cells[:, 1] + 0.5) * res], 1)
     )
     out = np.empty((cells.shape[0], int(n_angles)), dtype=dtype)
-    _build_kernel(
-        occupied, res, ox, oy, sample_xy_m, int(n_angles), float(max_range_m), quantum_m, q_max,
-        out,
-    )  # fmt: skip
+    codes = clearance_both(occupied)
+    # One compiled kernel for both types: a uint8 table is built in uint16 chunks.
+    wide = out.dtype == np.uint16
+    n = out.shape[0]
+    chunk = max(1, n if wide else _BUILD_CHUNK_ROWS)
+    for r0 in range(0, n, chunk):
+        r1 = min(n, r0 + chunk)
+        part = out[r0:r1] if wide else np.empty((r1 - r0, int(n_angles)), np.uint16)
+        _build_kernel(
+            occupied, codes, res, ox, oy, sample_xy_m[r0:r1], int(n_angles), float(max_range_m),
+            quantum_m, q_max, part,
+        )  # fmt: skip
+        if not wide:
+            out[r0:r1] = part
     return CoarseTable(
         cell_index=cell_index,
         ranges_q=out,

@@ -468,20 +468,28 @@ def cast_exact_prepared_many(  # type: ignore[no-untyped-def]
 _SKIP_RAYS_PER_CELL = 1.0 / 32.0  # cast_exact_many prepares the clearance from these rays/cell
 
 
-@njit(cache=True, fastmath=_FM)
-def cast_exact_many(  # type: ignore[no-untyped-def]
-    occupied, resolution_m, origin_x_m, origin_y_m, poses, beam_angles_rad, max_range_m
-):
+def cast_exact_many(
+    occupied: NDArray[np.uint8],
+    resolution_m: float,
+    origin_x_m: float,
+    origin_y_m: float,
+    poses: NDArray[np.float64],
+    beam_angles_rad: NDArray[np.float64],
+    max_range_m: float,
+) -> NDArray[np.float32]:
     """Return float32 (N, B) exact ranges for (N, 3) poses, (B,) beams (Amanatides & Woo 1987).
 
     Prepares the map on every call: the clearance codes (about 4 ns per cell), or for fewer
     rays than 1/32 of the cells the codes that never skip (a copy; the same results, each
     ray slower); :func:`exact_map_args` and :func:`cast_exact_prepared_many` prepare it once.
     """
-    nx, ny = occupied.shape
-    many = poses.shape[0] * beam_angles_rad.shape[0] >= _SKIP_RAYS_PER_CELL * (nx * ny)
-    codes = clearance_both(occupied) if many else unit_clearance_both(occupied)
-    return cast_exact_prepared_many(
-        occupied, codes, resolution_m, origin_x_m, origin_y_m, poses, beam_angles_rad,
-        max_range_m,
+    occ = np.ascontiguousarray(occupied, dtype=np.uint8)
+    p = np.ascontiguousarray(poses, dtype=np.float64)
+    b = np.ascontiguousarray(beam_angles_rad, dtype=np.float64)
+    many = p.shape[0] * b.shape[0] >= _SKIP_RAYS_PER_CELL * occ.size
+    codes = clearance_both(occ) if many else unit_clearance_both(occ)
+    out: NDArray[np.float32] = cast_exact_prepared_many(
+        occ, codes, float(resolution_m), float(origin_x_m), float(origin_y_m), p, b,
+        float(max_range_m),
     )  # fmt: skip
+    return out
