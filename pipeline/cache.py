@@ -475,16 +475,10 @@ def load_or_build_coarse(
     """
     from mcl.raycast.coarse_neighbours import coarse_neighbour_rows
     from mcl.raycast.coarse_table import build_coarse_table
-    from mcl.raycast.registry import coarse_plan
+    from mcl.raycast.registry import require_coarse_plan
 
     cache_max_bytes()  # a bad MCL_CACHE_MAX_MB fails before the build
-    plan = coarse_plan(rows, n_angles, max_range_m, grid.resolution_m, budget_mb, blocks)
-    if plan is None:
-        raise ValueError(
-            f"no coarse range table of this map at {n_angles} angles and blocks of "
-            f"{blocks[0]}-{blocks[1]} cells fits {budget_mb:g} MB: raise the memory budget "
-            "(ray_caster_memory_mb) or the block (coarse_block_m)"
-        )
+    plan = require_coarse_plan(rows, n_angles, max_range_m, grid.resolution_m, budget_mb, blocks)
     key = coarse_key(
         grid, rows, n_angles, max_range_m, occupied_threshold, plan.block_cells, plan.dtype
     )

@@ -55,12 +55,14 @@ __all__ = [
     "CASTER_NAMES",
     "DEFAULT_MEMORY_BUDGET_MB",
     "RAY_CASTERS",
+    "CoarsePlan",
     "PreparedCaster",
     "RayCaster",
     "build_coarse_for_budget",
     "choose_caster",
     "coarse_plan",
     "make_caster",
+    "require_coarse_plan",
     "table_nbytes",
 ]
 
@@ -161,6 +163,25 @@ def coarse_plan(
     return None
 
 
+def require_coarse_plan(
+    rows: NDArray[np.bool_],
+    n_angles: int,
+    max_range_m: float,
+    resolution_m: float,
+    budget_mb: float,
+    blocks: tuple[int, int] = (1, 8),
+) -> CoarsePlan:
+    """Return :func:`coarse_plan`'s table; ValueError naming the settings when none fits."""
+    plan = coarse_plan(rows, n_angles, max_range_m, resolution_m, budget_mb, blocks)
+    if plan is None:
+        raise ValueError(
+            f"no coarse range table of this map at {n_angles} angles and blocks of "
+            f"{blocks[0]}-{blocks[1]} cells fits {budget_mb:g} MB: raise the memory budget "
+            "(ray_caster_memory_mb) or the block (coarse_block_m)"
+        )
+    return plan
+
+
 def choose_caster(
     occupied: NDArray[np.uint8],
     rows: NDArray[np.bool_],
@@ -216,13 +237,7 @@ def build_coarse_for_budget(
     ValueError when no block size in ``blocks`` fits ``budget_mb``.
     """
     free = ray_map.occupied == 0 if rows is None else np.asarray(rows, dtype=bool)
-    plan = coarse_plan(free, n_angles, max_range_m, ray_map.resolution_m, budget_mb, blocks)
-    if plan is None:
-        raise ValueError(
-            f"no coarse range table of this map at {n_angles} angles and blocks of "
-            f"{blocks[0]}-{blocks[1]} cells fits {budget_mb:g} MB: raise the memory budget "
-            "(ray_caster_memory_mb) or the block (coarse_block_m)"
-        )
+    plan = require_coarse_plan(free, n_angles, max_range_m, ray_map.resolution_m, budget_mb, blocks)
     t = build_coarse_table(ray_map, free, n_angles, max_range_m, plan.block_cells, plan.dtype)
     return t, coarse_neighbour_rows(t, ray_map.occupied)
 
