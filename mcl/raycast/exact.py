@@ -297,7 +297,7 @@ def _exact_fan(codes, nx, ny, fx, fy, ix, iy, dxs, dys, max_t, ints, flts, out):
     the contiguous axis (an offset, not a choice of array: no reference counting per ray).
     ``ints`` int64 (_FAN_INTS, K) and ``flts`` float64 (4, K) are scratch. Three passes:
     every ray's setup (independent, branch-free work the CPU overlaps); its first columns, one
-    at a time while next to obstacles (:func:`_ray_first`); then the rays that go on, four at
+    at a time while next to obstacles (:func:`_ray_first`); then the rays that go on, two at
     a time in turns, one skip and column each per turn (a skip's next address depends on the
     clearance just read: the turns overlap those reads), a ray that ends replaced by the next.
 
@@ -353,8 +353,6 @@ def _exact_fan(codes, nx, ny, fx, fy, ix, iy, dxs, dys, max_t, ints, flts, out):
     q = 0
     q, r0, base0, vq0, iva0, j0, c0, step0, mq0, n0, nv0 = _ray_next(ints, q, n_long, ix, iy, ny)
     q, r1, base1, vq1, iva1, j1, c1, step1, mq1, n1, nv1 = _ray_next(ints, q, n_long, ix, iy, ny)
-    q, r2, base2, vq2, iva2, j2, c2, step2, mq2, n2, nv2 = _ray_next(ints, q, n_long, ix, iy, ny)
-    q, r3, base3, vq3, iva3, j3, c3, step3, mq3, n3, nv3 = _ray_next(ints, q, n_long, ix, iy, ny)
     left = n_long
     while left > 0:
         while True:
@@ -364,13 +362,7 @@ def _exact_fan(codes, nx, ny, fx, fy, ix, iy, dxs, dys, max_t, ints, flts, out):
             end1, base1, vq1, iva1, ivb1, j1, c1 = _ray_step(
                 codes, base1, vq1, iva1, j1, c1, step1, mq1, n1, nv1
             )
-            end2, base2, vq2, iva2, ivb2, j2, c2 = _ray_step(
-                codes, base2, vq2, iva2, j2, c2, step2, mq2, n2, nv2
-            )
-            end3, base3, vq3, iva3, ivb3, j3, c3 = _ray_step(
-                codes, base3, vq3, iva3, j3, c3, step3, mq3, n3, nv3
-            )
-            if (end0 | end1 | end2 | end3) != 0:
+            if (end0 | end1) != 0:
                 break
         if end0 != 0:
             out[r0] = _ray_end(end0, flts, r0, j0, iva0, ivb0, max_t)
@@ -382,18 +374,6 @@ def _exact_fan(codes, nx, ny, fx, fy, ix, iy, dxs, dys, max_t, ints, flts, out):
             out[r1] = _ray_end(end1, flts, r1, j1, iva1, ivb1, max_t)
             left -= 1
             q, r1, base1, vq1, iva1, j1, c1, step1, mq1, n1, nv1 = _ray_next(
-                ints, q, n_long, ix, iy, ny
-            )
-        if end2 != 0:
-            out[r2] = _ray_end(end2, flts, r2, j2, iva2, ivb2, max_t)
-            left -= 1
-            q, r2, base2, vq2, iva2, j2, c2, step2, mq2, n2, nv2 = _ray_next(
-                ints, q, n_long, ix, iy, ny
-            )
-        if end3 != 0:
-            out[r3] = _ray_end(end3, flts, r3, j3, iva3, ivb3, max_t)
-            left -= 1
-            q, r3, base3, vq3, iva3, j3, c3, step3, mq3, n3, nv3 = _ray_next(
                 ints, q, n_long, ix, iy, ny
             )
 
