@@ -32,7 +32,6 @@ __all__ = [
     "build_coarse_table",
     "cast_coarse",
     "cast_coarse_many",
-    "coarse_block_for_budget",
     "coarse_table_args",
     "coarse_table_nbytes",
     "count_coarse_rows",
@@ -267,22 +266,6 @@ def coarse_table_nbytes(
     item = np.dtype(dtype).itemsize
     per_row = int(n_angles) * item + 16 + (32 if neighbours else 0)
     return int(n_rows) * per_row + int(shape[0]) * int(shape[1]) * 4
-
-
-def coarse_block_for_budget(
-    free: NDArray[np.bool_],
-    n_angles: int,
-    budget_bytes: float,
-    dtype: type[np.unsignedinteger] = np.uint8,
-    max_block_cells: int = 8,
-    neighbours: bool = False,
-) -> int | None:
-    """Return the smallest block size (cells) whose coarse table fits ``budget_bytes``, or None."""
-    for k in range(1, max_block_cells + 1):
-        rows = count_coarse_rows(free, k)
-        if coarse_table_nbytes(rows, n_angles, free.shape, dtype, neighbours) <= budget_bytes:
-            return k
-    return None
 
 
 def coarse_table_args(t: CoarseTable) -> tuple[object, ...]:

@@ -13,7 +13,6 @@ from mcl.raycast.coarse_table import (
     build_coarse_table,
     cast_coarse,
     cast_coarse_many,
-    coarse_block_for_budget,
     coarse_table_args,
     coarse_table_nbytes,
     count_coarse_rows,
@@ -211,7 +210,7 @@ def test_close_to_exact_and_better_than_no_correction_on_a_random_map() -> None:
         assert share > np.mean(np.abs(plain - exact) <= 0.1) + (0.0 if block == 1 else 0.1)
 
 
-def test_validation_and_budget_choice() -> None:
+def test_validation() -> None:
     g = hand_grid()
     rm = prepare_ray_map(g)
     free = g.free_mask(0.35)
@@ -227,9 +226,3 @@ def test_validation_and_budget_choice() -> None:
         build_coarse_table(rm, free, 8, MAX_R, block_cells=0)
     with pytest.raises(ValueError, match="dtype"):
         build_coarse_table(rm, free, 8, MAX_R, dtype=np.uint32)  # type: ignore[arg-type]
-    full = coarse_table_nbytes(int(free.sum()), 360, free.shape)
-    assert coarse_block_for_budget(free, 360, full) == 1
-    k = coarse_block_for_budget(free, 360, full / 3)
-    assert k is not None and k > 1
-    assert coarse_table_nbytes(count_coarse_rows(free, k), 360, free.shape) <= full / 3
-    assert coarse_block_for_budget(free, 360, 1.0) is None

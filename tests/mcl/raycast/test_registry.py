@@ -7,13 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from mcl.raycast.coarse_table import build_coarse_table, coarse_block_for_budget
+from mcl.raycast.coarse_table import build_coarse_table, coarse_table_nbytes, count_coarse_rows
 from mcl.raycast.ray_map import prepare_ray_map
 from mcl.raycast.registry import (
     CASTER_NAMES,
     RAY_CASTERS,
     PreparedCaster,
     build_coarse_for_budget,
+    coarse_plan,
     make_caster,
 )
 from mcl.raycast.table import build_range_table
@@ -190,9 +191,10 @@ def test_the_coarse_caster_takes_the_smallest_block_that_fits_the_budget() -> No
     for block in (2, 3):
         budget_mb = (full.nbytes + 32 * full.n_rows) / 1e6 / block**2 * 1.5
         t, nbr = build_coarse_for_budget(rm, 180, 5.0, budget_mb)
-        assert t.block_cells == coarse_block_for_budget(free, 180, budget_mb * 1e6, np.uint8,
-                                                        neighbours=True)  # fmt: skip
         assert 1 < t.block_cells <= block + 1 and t.nbytes + nbr.nbytes <= budget_mb * 1e6
+        smaller = count_coarse_rows(free, t.block_cells - 1)  # the next smaller block: over
+        assert coarse_table_nbytes(smaller, 180, free.shape, t.ranges_q.dtype.type,
+                                   neighbours=True) > budget_mb * 1e6  # fmt: skip
         built = make_caster("coarse", grid, n_angles=180, table_max_range_m=5.0,
                             memory_budget_mb=budget_mb)  # fmt: skip
         given = make_caster("coarse", coarse_table=t, coarse_nbr_rows=nbr)
@@ -203,3 +205,20 @@ def test_the_coarse_caster_takes_the_smallest_block_that_fits_the_budget() -> No
         assert np.median(err) <= 0.05 and np.quantile(err, 0.95) <= t.block_cells * 0.1
     with pytest.raises(ValueError, match="no coarse range table"):
         make_caster("coarse", grid, n_angles=180, table_max_range_m=5.0, memory_budget_mb=0.01)
+
+
+def test_the_coarse_plan_takes_the_smallest_block_that_fits() -> None:
+    """Unlimited: one-cell blocks; a third of that: larger blocks within it; nothing: None."""
+    occ = np.zeros((60, 50))
+    occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = 1.0
+    occ[20:24, 10:40] = 1.0
+    free = occ == 0
+    one = coarse_plan(free, 360, 5.0, 0.1, 1e9)
+    assert one is not None and one.block_cells == 1 and one.dtype is np.uint8
+    assert one.nbytes == coarse_table_nbytes(int(free.sum()), 360, free.shape, neighbours=True)
+    plan = coarse_plan(free, 360, 5.0, 0.1, one.nbytes / 3e6)
+    assert plan is not None and plan.block_cells > 1 and plan.nbytes <= one.nbytes / 3
+    assert coarse_plan(free, 360, 5.0, 0.1, 1e-6) is None
+    # uint8 steps of 30 m / 255 = 11.8 cm round by more than a quarter of a 0.1 m cell: uint16.
+    wide = coarse_plan(free, 360, 30.0, 0.1, 1e9, (1, 2))
+    assert wide is not None and wide.dtype is np.uint16
