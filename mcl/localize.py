@@ -104,17 +104,19 @@ def resolve_ray_caster(
     config: FilterConfig,
     angle_increment_rad: float,
     range_max_m: float,
-    laser_reach_m: float | None = None,
+    rows: NDArray[np.bool_] | None = None,
 ) -> tuple[str, str]:
     """Return (caster name, reason): ``config.ray_caster``, or what "auto" picks for the map.
 
     "auto" (mcl.raycast.registry.choose_caster): the range table of the scan layout if it
     fits ``config.ray_caster_memory_mb``, else the coarse table (``coarse_blocks``), else the
-    PCDDT, else exact traversal; tables over ``laser_cells(grid, config, laser_reach_m)``. A
-    configured "table" that does not fit the budget raises ValueError (it is never built).
+    PCDDT, else exact traversal; tables over the (nx, ny) ``rows`` cells (``laser_cells``;
+    None: every free cell). A configured "table" that does not fit the budget raises
+    ValueError (it is never built).
     """
     n_angles, max_range_m = table_settings(angle_increment_rad, range_max_m)
-    rows = laser_cells(grid, config, laser_reach_m)
+    if rows is None:
+        rows = laser_cells(grid, config, None)
     if config.ray_caster == "table":
         nbytes = table_nbytes(int(np.count_nonzero(rows)), n_angles, grid.occupancy.shape)
         if nbytes > config.ray_caster_memory_mb * 1e6:
@@ -209,7 +211,7 @@ def make_sensor(pm: PreparedMap, config: FilterConfig, geometry: ScanGeometry) -
                     config,
                     geometry.angle_increment_rad,
                     geometry.range_max_m,
-                    pm.laser_reach_m,
+                    laser_cells(pm.grid, config, pm.laser_reach_m),
                 )[0]
             )
         if name == "table":

@@ -173,7 +173,8 @@ def prepare(
     reach = laser_reach_m(scans)
     if cfg.sensor_model == "beam":
         inc, range_max = scans.angle_increment_rad, scans.range_max_m
-        caster, _ = resolve_ray_caster(grid, cfg, inc, range_max, reach)
+        rows = laser_cells(grid, cfg, reach)
+        caster, _ = resolve_ray_caster(grid, cfg, inc, range_max, rows)
         n_angles, max_range_m = table_settings(inc, range_max)
         thr = cfg.occupied_threshold
         if caster == "table":
@@ -183,13 +184,13 @@ def prepare(
                 max_range_m=max_range_m,
                 occupied_threshold=thr,
                 cache_dir=cache_dir,
-                rows=laser_cells(grid, cfg, reach),
+                rows=rows,
             )
         elif caster in ("cddt", "pcddt"):
             cddt = load_or_build_cddt(grid, n_angles, caster == "pcddt", thr, cache_dir)
         elif caster == "coarse":
             coarse = load_or_build_coarse(
-                grid, laser_cells(grid, cfg, reach), n_angles, max_range_m,
+                grid, rows, n_angles, max_range_m,
                 cfg.ray_caster_memory_mb, coarse_blocks(grid, cfg), thr, cache_dir,
             )  # fmt: skip
     return prepare_map(grid, cfg, table, cddt, caster, coarse, reach)
