@@ -23,13 +23,6 @@ from tests.mcl.raycast._grids import MAX_R, RES, hand_grid, random_grid
 _MAX_THREADS: int = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]
 
 
-def _exact(
-    occ: np.ndarray, res: float, poses: np.ndarray, beams: np.ndarray, max_r: float
-) -> np.ndarray:
-    out: np.ndarray = cast_exact_many(occ, res, 0.0, 0.0, poses, beams, max_r)  # type: ignore[call-arg]
-    return out
-
-
 def _rooms(seed: int) -> RayMap:
     """Return an 80 x 60 map at RES: border walls and 12 random rectangular obstacles."""
     rng = np.random.default_rng(seed)
@@ -138,7 +131,7 @@ def test_zero_offset_and_along_ray_starts_are_exact() -> None:
     keep = (t.cell_index[ix, iy] == rows) & (t.ranges_q[rows, bins] < 65535)
     assert keep.mean() > 0.3
     got1 = cast_coarse_nbr(t, nbr, poses[keep], np.zeros(1), max_r)[:, 0]
-    exact = _exact(rm.occupied, RES, poses[keep], np.zeros(1), max_r)[:, 0]
+    exact = cast_exact_many(rm.occupied, RES, 0.0, 0.0, poses[keep], np.zeros(1), max_r)[:, 0]
     np.testing.assert_allclose(got1, exact, atol=0.5 * t.quantum_m + 1e-5)
 
 
@@ -193,7 +186,7 @@ def test_closer_to_exact_than_the_own_sample() -> None:
     poses = np.stack([(fx[k] + rng.random(400)) * RES, (fy[k] + rng.random(400)) * RES,
                       rng.integers(0, 90, 400) * step], 1)  # fmt: skip
     beams = np.arange(0, 90, 3) * step
-    exact = _exact(rm.occupied, RES, poses, beams, 8.0)
+    exact = cast_exact_many(rm.occupied, RES, 0.0, 0.0, poses, beams, 8.0)
     for block in (2, 3):
         t = build_coarse_table(rm, free, 90, 8.0, block_cells=block, dtype=np.uint16)
         nbr = coarse_neighbour_rows(t, rm.occupied)

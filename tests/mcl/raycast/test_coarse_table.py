@@ -26,13 +26,6 @@ from tests.mcl.raycast._grids import MAX_R, RES, hand_grid, random_grid
 _MAX_THREADS: int = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]
 
 
-def _exact(
-    occ: np.ndarray, res: float, poses: np.ndarray, beams: np.ndarray, max_r: float
-) -> np.ndarray:
-    out: np.ndarray = cast_exact_many(occ, res, 0.0, 0.0, poses, beams, max_r)  # type: ignore[call-arg]
-    return out
-
-
 def _random_map(rng: np.random.Generator) -> RayMap:
     occ, res = random_grid(rng)
     grid = OccupancyGrid(occ.astype(np.float64), np.zeros(occ.shape, dtype=bool), res)
@@ -119,7 +112,7 @@ def test_correction_is_exact_along_the_ray_in_a_corridor() -> None:
     assert keep.mean() > 0.3
     poses = poses[keep]
     got = cast_coarse(t, poses, np.zeros(1), max_r)[:, 0]
-    exact = _exact(rm.occupied, RES, poses, np.zeros(1), max_r)[:, 0]
+    exact = cast_exact_many(rm.occupied, RES, 0.0, 0.0, poses, np.zeros(1), max_r)[:, 0]
     hit = t.ranges_q[rows[keep], bins[keep]] < 65535  # a wall within the table's range
     np.testing.assert_allclose(got[hit], exact[hit], atol=0.5 * t.quantum_m + 1e-5)
     uncorrected = t.ranges_q[rows[keep], bins[keep]] * t.quantum_m
@@ -198,7 +191,7 @@ def test_close_to_exact_and_better_than_no_correction_on_a_random_map() -> None:
     poses = np.stack([(fx[k] + rng.random(400)) * RES, (fy[k] + rng.random(400)) * RES,
                       rng.integers(0, 90, 400) * step], 1)  # fmt: skip
     beams = np.arange(0, 90, 3) * step
-    exact = _exact(occ, RES, poses, beams, 8.0)
+    exact = cast_exact_many(occ, RES, 0.0, 0.0, poses, beams, 8.0)
     bins = np.round(poses[:, 2:3] / step + np.arange(0, 90, 3)).astype(int) % 90
     for block, want in ((1, 0.92), (2, 0.78)):
         t = build_coarse_table(rm, free, 90, 8.0, block_cells=block, dtype=np.uint16)
